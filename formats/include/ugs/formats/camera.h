@@ -1,0 +1,54 @@
+// Pinhole camera with OpenCV distortion.
+//
+// Pixel-centre convention (used everywhere in the project): the centre of the
+// pixel in column i, row j lies at continuous image coordinates (u, v) = (i, j);
+// the image spans [-0.5, W - 0.5] x [-0.5, H - 0.5]. This is OpenCV's
+// convention; a point x_cam projects to u = fx * x / z + cx. COLMAP and
+// instant-ngp put pixel centres at i + 0.5: their readers subtract 0.5 from
+// cx, cy on input and add it on output (see docs/conventions.md).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+
+namespace ugs {
+
+// OpenCV's (k1, k2, p1, p2, k3) radial-tangential model.
+struct Distortion {
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;
+  bool IsZero() const { return k1 == 0 && k2 == 0 && p1 == 0 && p2 == 0 && k3 == 0; }
+};
+
+struct PinholeCamera {
+  int width = 0;
+  int height = 0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  Distortion distortion;
+
+  // Empty when sizes and focal lengths are positive and everything is
+  // finite; otherwise a sentence naming the field and value.
+  std::string Validate() const;
+
+  Eigen::Matrix3d K() const;
+
+  // Camera point -> distorted pixel (z must be > 0).
+  Eigen::Vector2d Project(const Eigen::Vector3d& point_in_cam) const;
+  // Distorted pixel -> normalised undistorted image point (x/z, y/z);
+  // iterative inverse of the distortion model.
+  Eigen::Vector2d Unproject(const Eigen::Vector2d& pixel) const;
+
+  // Distortion applied to / removed from normalised image points.
+  Eigen::Vector2d Distort(const Eigen::Vector2d& normalized) const;
+  Eigen::Vector2d Undistort(const Eigen::Vector2d& distorted_normalized) const;
+
+  // The same camera without distortion (the one the renderer uses after an
+  // image has been undistorted).
+  PinholeCamera WithoutDistortion() const;
+
+  // The camera resampled to new_width x round(height * new_width / width),
+  // keeping the field of view and the pixel-centre convention:
+  // c' = (c + 0.5) * s - 0.5.
+  PinholeCamera Scaled(int new_width) const;
+};
+
+}  // namespace ugs

@@ -1,0 +1,46 @@
+// Float images and their files. Pixels are interleaved, row-major, values in
+// [0, 1] for colour; OpenCV and OpenEXR stay inside the .cc files.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "ugs/formats/camera.h"
+
+namespace ugs {
+
+struct Image {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  std::vector<float> data;  // (y * width + x) * channels + c
+
+  Image() = default;
+  Image(int w, int h, int c) : width(w), height(h), channels(c), data(std::size_t(w) * h * c, 0.f) {}
+  float& at(int x, int y, int c) { return data[(std::size_t(y) * width + x) * channels + c]; }
+  float at(int x, int y, int c) const { return data[(std::size_t(y) * width + x) * channels + c]; }
+};
+
+// PNG/JPEG (8 or 16 bit) -> RGB (3 channels) or grey (1) in [0, 1].
+// Throws FormatError if missing or unreadable.
+Image ReadImage(const std::string& path);
+// 1 or 3 channels (4: RGBA), clamped to [0, 1], 8-bit PNG.
+void WritePng(const std::string& path, const Image& image);
+
+// A named single-channel float layer for EXR files.
+struct ExrChannel {
+  std::string name;
+  std::vector<float> values;  // width * height
+};
+// Writes a scanline EXR with FLOAT channels (ZIP compression).
+void WriteExr(const std::string& path, int width, int height, const std::vector<ExrChannel>& channels);
+// Reads every channel of an EXR as float.
+std::vector<ExrChannel> ReadExr(const std::string& path, int* width, int* height);
+
+// Resamples a distorted image to camera.WithoutDistortion() (bilinear).
+Image UndistortImage(const Image& image, const PinholeCamera& camera);
+
+// Resize: area averaging when shrinking, bilinear when enlarging.
+Image ResizeImage(const Image& image, int new_width, int new_height);
+
+}  // namespace ugs

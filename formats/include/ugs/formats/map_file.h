@@ -1,0 +1,112 @@
+// The baked map file: the one file the runtime (ugs-loc) loads. An OpenVDB
+// file holding the Gaussian parameters, the per-Gaussian uncertainty, a sparse
+// voxel field of that uncertainty for point queries, and the provenance of the
+// bake. Layout and rationale: docs/map-format.md.
+//
+// OpenVDB stays behind this header (it is heavy to compile): callers see
+// plain arrays and Eigen points.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "ugs/formats/gaussians.h"
+
+namespace ugs {
+
+// Bumped whenever a reader of the previous version would misread a new file.
+inline constexpr int kMapFormatVersion = 1;
+
+// Where the map came from and how its uncertainty was computed; stored as file
+// metadata so that a map file explains itself.
+struct MapProvenance {
+  std::string source;         // input map path
+  std::string source_format;  // e.g. "inria-ply"
+  int num_views = 0;          // training views summed into the Fisher information
+  std::string cameras;        // camera set path
+  std::string parameter_set;  // parameters the information covers, e.g. "mean,log_scale"
+  std::string output;         // rendered output the likelihood is on: rgb | depth | rgb+depth
+  double lambda = 0;          // damping of variance = 1 / (information + lambda)
+  std::string uncertainty_definition;  // one sentence: what `uncertainty` is
+  std::string created_by;              // "ugs-map <version>"
+  std::string created_at;              // ISO 8601 time
+
+  bool operator==(const MapProvenance&) const = default;
+};
+
+struct UncertaintyMap {
+  GaussianCloud gaussians;
+  std::vector<float> uncertainty;  // per Gaussian: the baked scalar (higher: less certain)
+  std::vector<float> information;  // per Gaussian, e.g. Fisher trace; empty: not stored
+  // Edge of the uncertainty field's voxels, world units; 0 when writing: chosen
+  // from the Gaussians' spacing (docs/map-format.md). ReadMapFile fills in the
+  // stored value.
+  double voxel_size = 0;
+  MapProvenance provenance;
+};
+
+enum class MapCompression {
+  kNone,   // raw buffers: fastest to load
+  kBlosc,  // blosc (lz4) on every buffer: smaller, still well within the load budget
+  kZip,    // zlib on the voxel field only (OpenVDB compresses no point attributes with zip)
+};
+
+struct MapWriteOptions {
+  MapCompression compression = MapCompression::kBlosc;
+};
+
+class UncertaintyField;
+
+// Writes map to path (via a temporary file renamed into place, so a failed
+// write never leaves a partial map under path). Throws FormatError naming path
+// and the array when an array has the wrong size or a non-finite value.
+void WriteMapFile(const std::string& path, const UncertaintyMap& map,
+                  const MapWriteOptions& options = {});
+
+// Reads a map written by WriteMapFile, restoring the Gaussians' original order.
+// Throws FormatError naming path and what is wrong for a file that is not a
+// map, of another format version, truncated, corrupt, or inconsistent. field,
+// if given, receives the file's uncertainty field (no second read).
+UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field = nullptr);
+
+// True when path starts with the OpenVDB magic number: a cheap sniff to tell a
+// map file from a splat file. ReadMapFile still checks it is a UGS map.
+bool IsMapFile(const std::string& path);
+
+// Point queries into the sparse voxel uncertainty field. Immutable; copies
+// share the grid; At may be called from any number of threads at once.
+class UncertaintyField {
+ public:
+  // An empty field: every query reads 0.
+  UncertaintyField();
+
+  // Reads only what the field needs from a map file (same checks as ReadMapFile).
+  static UncertaintyField Load(const std::string& path);
+  // The field WriteMapFile would store for map.
+  static UncertaintyField Build(const UncertaintyMap& map);
+
+  // Trilinear interpolation of the voxel values at a world point. Voxels
+  // without a Gaussian nearby read background(), so empty space reads as
+  // uncertain as the least certain Gaussian.
+  float At(const Eigen::Vector3d& point_in_world) const;
+  // At for many points (one cached tree walk: faster than repeated At).
+  std::vector<float> At(const std::vector<Eigen::Vector3d>& points_in_world) const;
+
+  double voxel_size() const;
+  std::size_t active_voxels() const;
+  // Value of every voxel that no Gaussian reaches: the largest uncertainty.
+  float background() const;
+
+ private:
+  struct Grid;  // the OpenVDB grid, defined in map_file.cc
+  friend UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field);
+
+  explicit UncertaintyField(std::shared_ptr<const Grid> grid);
+
+  std::shared_ptr<const Grid> grid_;
+};
+
+}  // namespace ugs

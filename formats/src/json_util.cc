@@ -1,0 +1,119 @@
+#include "json_util.h"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+
+#include "ugs/formats/error.h"
+
+namespace ugs::json_util {
+namespace {
+
+// Long values (a whole frames array) would drown the message: keep the start.
+std::string Abbreviated(const nlohmann::json& value) {
+  constexpr std::size_t kMaxChars = 80;
+  std::string text = value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  if (text.size() > kMaxChars) text = text.substr(0, kMaxChars) + "...";
+  return text;
+}
+
+}  // namespace
+
+nlohmann::json ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FormatError(path, "file", "cannot be opened for reading");
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {  // syntax, or a number beyond double range
+    throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
+  }
+}
+
+void WriteFile(const std::string& path, const nlohmann::json& value) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) throw FormatError(path, "file", "cannot be opened for writing");
+  out << value.dump(2) << '\n';
+  out.close();
+  if (!out) throw FormatError(path, "file", "write failed");
+}
+
+std::string Field::Name() const { return path_.empty() ? "(root)" : path_; }
+
+void Field::Fail(const std::string& message) const {
+  throw FormatError(file_, Name(), message + " (value: " + Abbreviated(value_) + ")");
+}
+
+bool Field::Has(const std::string& key) const { return value_.is_object() && value_.contains(key); }
+
+Field Field::operator[](const std::string& key) const {
+  if (!value_.is_object()) Fail("expected an object with key \"" + key + "\"");
+  const auto it = value_.find(key);
+  if (it == value_.end()) {
+    throw FormatError(file_, Name(), "missing key \"" + key + "\"");
+  }
+  return Field(*it, file_, path_.empty() ? key : path_ + "." + key);
+}
+
+std::optional<Field> Field::Optional(const std::string& key) const {
+  if (!Has(key)) return std::nullopt;
+  return (*this)[key];
+}
+
+Field Field::operator[](std::size_t i) const {
+  const std::size_t size = ArraySize();
+  if (i >= size) {
+    Fail("index " + std::to_string(i) + " out of range for " + std::to_string(size) + " elements");
+  }
+  return Field(value_[i], file_, path_ + "[" + std::to_string(i) + "]");
+}
+
+std::size_t Field::ArraySize() const {
+  if (!value_.is_array()) Fail("expected an array");
+  return value_.size();
+}
+
+double Field::Number() const {
+  if (!value_.is_number()) Fail("expected a number");
+  const double x = value_.get<double>();
+  // Parsed files cannot hold NaN or infinity (nlohmann rejects 1e999), but
+  // documents built in code can.
+  if (!std::isfinite(x)) Fail("expected a finite number");
+  return x;
+}
+
+int Field::Int() const {
+  const double x = Number();
+  if (x != std::floor(x) || x < std::numeric_limits<int>::min() ||
+      x > std::numeric_limits<int>::max()) {
+    Fail("expected an integer");
+  }
+  return static_cast<int>(x);
+}
+
+std::string Field::String() const {
+  if (!value_.is_string()) Fail("expected a string");
+  return value_.get<std::string>();
+}
+
+bool Field::Bool() const {
+  if (!value_.is_boolean()) Fail("expected true or false");
+  return value_.get<bool>();
+}
+
+Eigen::MatrixXd Field::Matrix(int rows, int cols) const {
+  if (ArraySize() != std::size_t(rows)) {
+    Fail("expected " + std::to_string(rows) + " rows of " + std::to_string(cols) + " numbers");
+  }
+  Eigen::MatrixXd m(rows, cols);
+  for (int r = 0; r < rows; ++r) m.row(r) = (*this)[r].Vector(cols).transpose();
+  return m;
+}
+
+Eigen::VectorXd Field::Vector(int n) const {
+  if (ArraySize() != std::size_t(n)) Fail("expected " + std::to_string(n) + " numbers");
+  Eigen::VectorXd v(n);
+  for (int i = 0; i < n; ++i) v[i] = (*this)[i].Number();
+  return v;
+}
+
+}  // namespace ugs::json_util

@@ -1,0 +1,63 @@
+// Typed access to parsed JSON for the readers. Every failure is a FormatError
+// naming the file, the JSON path ("frames[3].transform_matrix[2][1]") and the
+// offending value, so that a user can find the bad entry without a debugger.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <utility>
+
+namespace ugs::json_util {
+
+// Parses a whole file; FormatError if it cannot be opened or is not JSON.
+nlohmann::json ReadFile(const std::string& path);
+// Writes with two-space indentation; FormatError if the file cannot be written.
+void WriteFile(const std::string& path, const nlohmann::json& value);
+
+// A JSON value together with where it came from. Holds a reference to the
+// value: the parsed document must outlive it.
+class Field {
+ public:
+  // The document root; its path prints as "(root)".
+  Field(const nlohmann::json& value, std::string file) : Field(value, std::move(file), "") {}
+
+  const std::string& file() const { return file_; }
+  const std::string& path() const { return path_; }
+  // The path for messages: "(root)" for the document itself.
+  std::string Name() const;
+
+  bool Has(const std::string& key) const;
+  // Object member; FormatError if this is not an object or the key is missing.
+  Field operator[](const std::string& key) const;
+  std::optional<Field> Optional(const std::string& key) const;
+  // Array element; FormatError if this is not an array or i is out of range.
+  Field operator[](std::size_t i) const;
+  std::size_t ArraySize() const;
+
+  // A finite number.
+  double Number() const;
+  // An integral number (1080 or 1080.0) within int range.
+  int Int() const;
+  std::string String() const;
+  bool Bool() const;
+  // An array of exactly rows arrays of cols numbers each.
+  Eigen::MatrixXd Matrix(int rows, int cols) const;
+  // An array of exactly n numbers.
+  Eigen::VectorXd Vector(int n) const;
+
+  // FormatError(file, path, message + " (value: <compact dump>)").
+  [[noreturn]] void Fail(const std::string& message) const;
+
+ private:
+  Field(const nlohmann::json& value, std::string file, std::string path)
+      : value_(value), file_(std::move(file)), path_(std::move(path)) {}
+
+  const nlohmann::json& value_;
+  std::string file_;
+  std::string path_;
+};
+
+}  // namespace ugs::json_util

@@ -1,0 +1,90 @@
+// Renders as files, and the `render` subcommand that both programs offer
+// (ugs-map render and ugs-loc render share this one implementation, so the
+// contract in docs/cli.md has one home).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "ugs/formats/image.h"
+#include "ugs/render/rasterizer.h"
+
+namespace ugs {
+
+enum class RenderFileKind {
+  kPng,  // 8-bit RGB
+  kExr,  // float channels, see RenderResultToExrChannels
+};
+
+// By extension, case-insensitive (.png, .exr). Throws std::invalid_argument
+// naming the path otherwise.
+RenderFileKind RenderFileKindFromPath(const std::string& path);
+
+// The colour as a 3-channel image (values as rendered; WritePng clamps).
+Image RenderResultToImage(const RenderResult& render);
+
+// R, G, B, A (alpha), depth (expected), depth_median, n_contrib (as float),
+// then extra_0 .. extra_{num_extra-1}. Depths are view depths z in the map's
+// units; 0 where nothing was blended.
+std::vector<ExrChannel> RenderResultToExrChannels(const RenderResult& render);
+
+// PNG: RGB; EXR: every channel above. Throws like WritePng / WriteExr and
+// RenderFileKindFromPath.
+void WriteRenderResult(const std::string& path, const RenderResult& render);
+
+// The `render` subcommand's options.
+struct RenderCommandOptions {
+  std::string map_path;     // any splat file ReadSplatFile reads
+  std::string camera_path;  // CAMERA.json (docs/conventions.md)
+  std::string output_path;  // .png or .exr
+  int sh_degree = -1;       // -1: the map's
+  double near_plane = 0.01;
+  std::string background = "0,0,0";  // r,g,b in [0, 1]
+  int num_threads = 0;               // 0: TBB's default
+
+  // Empty when valid; otherwise a sentence naming the option and value.
+  std::string Validate() const;
+};
+
+// "r,g,b" with three numbers in [0, 1]. Throws std::invalid_argument quoting
+// the text.
+std::array<float, 3> ParseBackground(const std::string& text);
+
+// The renderer's options for a (valid) command.
+RenderOptions ToRenderOptions(const RenderCommandOptions& options);
+
+// Declares the options on a CLI11 (sub)command. A template so that the
+// renderer library does not depend on CLI11: App is CLI::App.
+template <class App>
+void AddRenderCommandOptions(App* command, RenderCommandOptions* options) {
+  command->add_option("--map", options->map_path, "Splat file: INRIA PLY, compressed PLY or .spz")->required();
+  command->add_option("--camera", options->camera_path, "CAMERA.json with intrinsics and cam_from_world")
+      ->required();
+  command->add_option("--out", options->output_path, "Output: .png (RGB) or .exr (float channels)")->required();
+  command->add_option("--sh-degree", options->sh_degree, "SH degree used, clamped to the map's (-1: the map's)");
+  command->add_option("--near", options->near_plane, "Near plane: Gaussians at view depth <= this are culled");
+  command->add_option("--background", options->background, "Background colour r,g,b in [0, 1]");
+  command->add_option("--threads", options->num_threads, "Renderer threads (0: all cores)");
+}
+
+struct RenderCommandReport {
+  std::string map_format;  // SplatFormatName
+  std::size_t num_gaussians = 0;
+  int sh_degree = 0;
+  int width = 0, height = 0;
+  RenderSummary summary;
+  // Things the user should know, one line each (e.g. distortion ignored).
+  std::vector<std::string> notes;
+};
+
+// Validates, reads the camera and the map, renders and writes the file.
+// Throws std::invalid_argument (bad options), ugs::FormatError (unreadable
+// input, naming the file) or std::runtime_error (cannot write).
+RenderCommandReport RunRenderCommand(const RenderCommandOptions& options);
+
+// One line for people: size, count, time, output.
+std::string DescribeRenderReport(const RenderCommandOptions& options, const RenderCommandReport& report);
+
+}  // namespace ugs

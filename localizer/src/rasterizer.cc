@@ -1,0 +1,445 @@
+#include "ugs/render/rasterizer.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
+#include "ugs/render/projection.h"
+#include "ugs/render/spherical_harmonics.h"
+#include "ugs/render/splat_math.h"
+
+namespace ugs {
+
+std::string RenderOptions::Validate() const {
+  if (!(near_plane > 0.0) || !std::isfinite(near_plane))
+    return "near_plane must be positive and finite, got " + std::to_string(near_plane);
+  for (int c = 0; c < 3; ++c)
+    if (!std::isfinite(background[c])) return "background[" + std::to_string(c) + "] is not finite";
+  if (sh_degree < -1 || sh_degree > 3)
+    return "sh_degree must be -1 (the map's) or 0..3, got " + std::to_string(sh_degree);
+  if (!(covariance_dilation >= 0.0f) || !std::isfinite(covariance_dilation))
+    return "covariance_dilation must be >= 0 and finite, got " + std::to_string(covariance_dilation);
+  if (num_threads < 0) return "num_threads must be >= 0, got " + std::to_string(num_threads);
+  return "";
+}
+
+namespace {
+
+constexpr int kTileSize = 16;
+constexpr int kTilePixels = kTileSize * kTileSize;
+
+using Clock = std::chrono::steady_clock;
+double MsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// What the blending loop reads of one Gaussian, in depth order.
+struct PackedGaussian {
+  float mean_x, mean_y;
+  float conic_a, conic_b, conic_c;
+  float opacity, depth;
+  float rgb[3];
+  int32_t x_min, x_max, y_min, y_max;
+};
+
+void CheckInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const RenderOptions& options,
+                 const ExtraChannels& extra) {
+  if (std::string error = options.Validate(); !error.empty())
+    throw std::invalid_argument("RenderOptions: " + error);
+  if (std::string error = camera.Validate(); !error.empty()) throw std::invalid_argument("camera: " + error);
+  const std::size_t n = cloud.size();
+  const std::size_t k = static_cast<std::size_t>(cloud.num_sh_coefficients());
+  if (cloud.sh_degree < 0 || cloud.sh_degree > 3 || cloud.means.size() != 3 * n ||
+      cloud.log_scales.size() != 3 * n || cloud.rotations.size() != 4 * n || cloud.sh.size() != 3 * k * n)
+    throw std::invalid_argument("GaussianCloud: inconsistent array sizes or SH degree");
+  if (extra.count < 0 || (extra.count > 0 && extra.values == nullptr))
+    throw std::invalid_argument("ExtraChannels: count " + std::to_string(extra.count) + " without values");
+  if (n >= std::numeric_limits<uint32_t>::max())
+    throw std::invalid_argument("GaussianCloud: 2^32 Gaussians or more");
+}
+
+// Stable LSD radix sort of values by 32-bit keys, 8 bits a pass, skipping
+// passes whose digit is the same for every key. Positive float depths order
+// like their IEEE bits; stability keeps equal depths in index order, so the
+// order is total and deterministic.
+void RadixSortByKey(std::vector<uint32_t>& keys, std::vector<uint32_t>& values, std::vector<uint32_t>& keys_tmp,
+                    std::vector<uint32_t>& values_tmp) {
+  const std::size_t n = keys.size();
+  keys_tmp.resize(n);
+  values_tmp.resize(n);
+  std::array<std::array<std::size_t, 256>, 4> histograms{};
+  for (uint32_t key : keys)
+    for (int pass = 0; pass < 4; ++pass) ++histograms[pass][(key >> (8 * pass)) & 0xff];
+  for (int pass = 0; pass < 4; ++pass) {
+    std::array<std::size_t, 256>& histogram = histograms[pass];
+    if (std::any_of(histogram.begin(), histogram.end(), [n](std::size_t c) { return c == n; })) continue;
+    std::size_t total = 0;
+    for (std::size_t& count : histogram) total += std::exchange(count, total);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t slot = histogram[(keys[i] >> (8 * pass)) & 0xff]++;
+      keys_tmp[slot] = keys[i];
+      values_tmp[slot] = values[i];
+    }
+    keys.swap(keys_tmp);
+    values.swap(values_tmp);
+  }
+}
+
+}  // namespace
+
+struct Renderer::Workspace {
+  std::vector<ProjectedGaussian> projected;  // per map Gaussian
+  std::vector<uint8_t> visible;
+  std::vector<uint32_t> depth_keys, order, keys_tmp, order_tmp;
+  // Visible Gaussians in (depth, index) order and their map indices.
+  std::vector<PackedGaussian> sorted;
+  std::vector<uint32_t> source_index;
+  // Tile lists: the Gaussians of tile t, front to back, are
+  // entries[offsets[t] .. offsets[t+1]).
+  int tiles_x = 0, tiles_y = 0;
+  std::vector<std::size_t> chunk_counts, offsets;
+  std::vector<uint32_t> entries;
+  std::vector<std::size_t> tile_evaluations;
+
+  std::size_t Bytes() const {
+    return projected.capacity() * sizeof(ProjectedGaussian) + visible.capacity() +
+           (depth_keys.capacity() + order.capacity() + keys_tmp.capacity() + order_tmp.capacity() +
+            source_index.capacity() + entries.capacity()) * sizeof(uint32_t) +
+           sorted.capacity() * sizeof(PackedGaussian) +
+           (chunk_counts.capacity() + offsets.capacity() + tile_evaluations.capacity()) * sizeof(std::size_t);
+  }
+
+  void ProjectAndSort(const GaussianCloud& cloud, const ProjectionCamera& camera, const RenderOptions& options);
+  void BinIntoTiles(int width, int height);
+};
+
+namespace {
+
+void PackGaussian(const GaussianCloud& cloud, uint32_t i, const ProjectedGaussian& p, const ProjectionCamera& camera,
+                  int sh_degree, PackedGaussian& g) {
+  g = {p.mean_x, p.mean_y, p.conic_a, p.conic_b, p.conic_c, p.opacity, p.depth, {0, 0, 0},
+       p.x_min, p.x_max, p.y_min, p.y_max};
+  const float* m = &cloud.means[3 * static_cast<std::size_t>(i)];
+  float dir[3] = {m[0] - camera.centre[0], m[1] - camera.centre[1], m[2] - camera.centre[2]};
+  const float norm = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+  for (float& d : dir) d /= norm;
+  EvaluateShColour(&cloud.sh[static_cast<std::size_t>(i) * cloud.num_sh_coefficients() * 3], sh_degree, dir, g.rgb);
+}
+
+}  // namespace
+
+// Projects every Gaussian, then keeps the visible ones sorted front to back.
+void Renderer::Workspace::ProjectAndSort(const GaussianCloud& cloud, const ProjectionCamera& camera,
+                                         const RenderOptions& options) {
+  const std::size_t n = cloud.size();
+  projected.resize(n);
+  visible.resize(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& range) {
+    for (std::size_t i = range.begin(); i != range.end(); ++i)
+      visible[i] = ProjectGaussian(cloud, i, camera, options, &projected[i]);
+  });
+
+  depth_keys.clear();
+  order.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!visible[i]) continue;
+    depth_keys.push_back(std::bit_cast<uint32_t>(projected[i].depth));
+    order.push_back(static_cast<uint32_t>(i));
+  }
+  RadixSortByKey(depth_keys, order, keys_tmp, order_tmp);
+
+  const int sh_degree = options.sh_degree < 0 ? cloud.sh_degree : std::min(options.sh_degree, cloud.sh_degree);
+  sorted.resize(order.size());
+  source_index.assign(order.begin(), order.end());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 2048), [&](const auto& range) {
+    for (std::size_t s = range.begin(); s != range.end(); ++s)
+      PackGaussian(cloud, order[s], projected[order[s]], camera, sh_degree, sorted[s]);
+  });
+}
+
+// Buckets the depth-sorted Gaussians into tiles. The sorted list is cut into
+// a fixed number of chunks (independent of the thread count); each chunk
+// counts, a prefix sum gives each (tile, chunk) its slots, and each chunk
+// writes its own: every tile list comes out in depth order, identical for
+// any number of threads, without a per-tile sort.
+void Renderer::Workspace::BinIntoTiles(int width, int height) {
+  tiles_x = (width + kTileSize - 1) / kTileSize;
+  tiles_y = (height + kTileSize - 1) / kTileSize;
+  const std::size_t num_tiles = static_cast<std::size_t>(tiles_x) * tiles_y;
+  const std::size_t n = sorted.size();
+  const std::size_t num_chunks = std::clamp<std::size_t>(n / 4096, 1, 32);
+  const auto chunk_begin = [&](std::size_t c) { return n * c / num_chunks; };
+  const auto for_each_tile = [&](const PackedGaussian& g, auto&& fn) {
+    for (int ty = g.y_min / kTileSize; ty <= g.y_max / kTileSize; ++ty)
+      for (int tx = g.x_min / kTileSize; tx <= g.x_max / kTileSize; ++tx)
+        fn(static_cast<std::size_t>(ty) * tiles_x + tx);
+  };
+
+  chunk_counts.assign(num_chunks * num_tiles, 0);  // [chunk][tile]
+  tbb::parallel_for(std::size_t{0}, num_chunks, [&](std::size_t c) {
+    std::size_t* counts = &chunk_counts[c * num_tiles];
+    for (std::size_t s = chunk_begin(c); s < chunk_begin(c + 1); ++s)
+      for_each_tile(sorted[s], [&](std::size_t t) { ++counts[t]; });
+  });
+  // Exclusive prefix over (tile, chunk): counts become write cursors.
+  offsets.resize(num_tiles + 1);
+  std::size_t total = 0;
+  for (std::size_t t = 0; t < num_tiles; ++t) {
+    offsets[t] = total;
+    for (std::size_t c = 0; c < num_chunks; ++c) total += std::exchange(chunk_counts[c * num_tiles + t], total);
+  }
+  offsets[num_tiles] = total;
+  entries.resize(total);
+  tbb::parallel_for(std::size_t{0}, num_chunks, [&](std::size_t c) {
+    std::size_t* cursor = &chunk_counts[c * num_tiles];
+    for (std::size_t s = chunk_begin(c); s < chunk_begin(c + 1); ++s)
+      for_each_tile(sorted[s], [&](std::size_t t) { entries[cursor[t]++] = static_cast<uint32_t>(s); });
+  });
+}
+
+namespace {
+
+// Per-pixel accumulators of one tile, lane = (y - y0) * 16 + (x - x0).
+struct alignas(64) TileState {
+  float transmittance[kTilePixels];
+  float weight_sum[kTilePixels];
+  float depth_sum[kTilePixels];
+  float median_depth[kTilePixels];
+  float colour[3][kTilePixels];
+  float contributors[kTilePixels];
+  float active[kTilePixels];  // 1 until the pixel's transmittance stop; 0 off-image
+  float weight[kTilePixels];  // the current Gaussian's w = alpha T (for extras)
+};
+
+template <typename F>
+inline F Load(const float* p) { return *reinterpret_cast<const F*>(p); }
+template <typename F>
+inline void Store(float* p, F v) { *reinterpret_cast<F*>(p) = v; }
+template <typename I>
+inline I Iota() {
+  I v{};
+  for (int k = 0; k < static_cast<int>(sizeof(I) / sizeof(int32_t)); ++k) v[k] = k;
+  return v;
+}
+
+// Blends one Gaussian into the lanes [lane0, lane0 + width(F)) of one tile
+// row whose first column is x_first: the reference's per-pixel rule (skip
+// below 1/255, stop before T < 1e-4), branch-free with masks.
+template <typename F, bool kWithWeights>
+void BlendLanes(const PackedGaussian& g, int x_first, int y, TileState& s, int lane0) {
+  using I = simd::IntOf<F>;
+  const I lane_x = Iota<I>() + x_first;
+  const F dx = g.mean_x - __builtin_convertvector(lane_x, F);
+  const float dy = g.mean_y - static_cast<float>(y);
+  const F alpha = GaussianAlpha(g.opacity, GaussianPower(g.conic_a, g.conic_b, g.conic_c, dx, dy));
+  const F active = Load<F>(s.active + lane0);
+  const I live = (lane_x >= g.x_min) & (lane_x <= g.x_max) & (alpha >= kMinAlpha) & (active != 0.0f);
+  const F t = Load<F>(s.transmittance + lane0);
+  const F next_t = t * (1.0f - alpha);
+  const I stop = live & (next_t < kMinTransmittance);
+  const I blend = live & ~stop;
+  const F zero{};
+  const F w = blend ? alpha * t : zero;
+  for (int c = 0; c < 3; ++c) Store(s.colour[c] + lane0, Load<F>(s.colour[c] + lane0) + w * g.rgb[c]);
+  Store(s.depth_sum + lane0, Load<F>(s.depth_sum + lane0) + w * g.depth);
+  Store(s.weight_sum + lane0, Load<F>(s.weight_sum + lane0) + w);
+  Store(s.contributors + lane0, Load<F>(s.contributors + lane0) + (blend ? zero + 1.0f : zero));
+  const I crosses_half = blend & (t > 0.5f) & (next_t <= 0.5f);
+  Store(s.median_depth + lane0, crosses_half ? zero + g.depth : Load<F>(s.median_depth + lane0));
+  Store(s.transmittance + lane0, blend ? next_t : t);
+  Store(s.active + lane0, stop ? zero : active);
+  if constexpr (kWithWeights) Store(s.weight + lane0, w);
+}
+
+// The narrowest aligned lane segment (4, 8 or 16) of a tile row that holds
+// the columns [first, last] (tile-relative).
+struct Segment {
+  int offset;
+  int width;
+};
+Segment NarrowestSegment(int first, int last) {
+  if (first / 4 == last / 4) return {first / 4 * 4, 4};
+  if (first / 8 == last / 8) return {first / 8 * 8, 8};
+  return {0, 16};
+}
+
+template <bool kWithWeights>
+void BlendSegment(const PackedGaussian& g, int x0, int y, TileState& s, int row_lane0, Segment segment) {
+  const int lane0 = row_lane0 + segment.offset;
+  const int x_first = x0 + segment.offset;
+  switch (segment.width) {
+    case 4: BlendLanes<Float4, kWithWeights>(g, x_first, y, s, lane0); break;
+    case 8: BlendLanes<Float8, kWithWeights>(g, x_first, y, s, lane0); break;
+    default: BlendLanes<Float16, kWithWeights>(g, x_first, y, s, lane0); break;
+  }
+}
+
+void AccumulateExtras(const float* values, int count, int lane0, int width, const TileState& s,
+                      std::vector<float>& extra_sums) {
+  for (int c = 0; c < count; ++c) {
+    float* sums = &extra_sums[static_cast<std::size_t>(c) * kTilePixels];
+    for (int lane = lane0; lane < lane0 + width; ++lane) sums[lane] += s.weight[lane] * values[c];
+  }
+}
+
+bool AnyActive(const TileState& s) {
+  Float16 any{};
+  for (int lane0 = 0; lane0 < kTilePixels; lane0 += kTileSize) any += Load<Float16>(s.active + lane0);
+  for (int k = 0; k < kTileSize; ++k)
+    if (any[k] != 0.0f) return true;
+  return false;
+}
+
+void InitTile(int width_in_image, int height_in_image, TileState& s) {
+  std::fill(std::begin(s.transmittance), std::end(s.transmittance), 1.0f);
+  for (float* buffer : {s.weight_sum, s.depth_sum, s.median_depth, s.colour[0], s.colour[1], s.colour[2],
+                        s.contributors, s.weight, s.active})
+    std::fill(buffer, buffer + kTilePixels, 0.0f);
+  for (int y = 0; y < height_in_image; ++y)
+    std::fill(s.active + y * kTileSize, s.active + y * kTileSize + width_in_image, 1.0f);
+}
+
+void WriteTile(const TileState& s, const std::vector<float>& extra_sums, int num_extra, int x0, int y0, int x1,
+               int y1, const RenderOptions& options, RenderResult& out) {
+  for (int y = y0; y < y1; ++y) {
+    for (int x = x0; x < x1; ++x) {
+      const int lane = (y - y0) * kTileSize + (x - x0);
+      const std::size_t p = static_cast<std::size_t>(y) * out.width + x;
+      const float t = s.transmittance[lane];
+      for (int c = 0; c < 3; ++c) out.rgb[3 * p + c] = s.colour[c][lane] + t * options.background[c];
+      out.alpha[p] = 1.0f - t;
+      out.depth[p] = s.weight_sum[lane] > 0.0f ? s.depth_sum[lane] / s.weight_sum[lane] : 0.0f;
+      out.depth_median[p] = s.median_depth[lane];
+      out.n_contrib[p] = static_cast<uint32_t>(s.contributors[lane]);
+      for (int c = 0; c < num_extra; ++c)
+        out.extra[p * num_extra + c] = extra_sums[static_cast<std::size_t>(c) * kTilePixels + lane];
+    }
+  }
+}
+
+// How many Gaussians are blended between checks for a fully stopped tile.
+constexpr std::size_t kStopCheckInterval = 16;
+
+struct TileJob {
+  const std::vector<PackedGaussian>& sorted;
+  const std::vector<uint32_t>& source_index;
+  const std::size_t* list_begin;  // &offsets[tile]
+  const std::vector<uint32_t>& entries;
+  const ExtraChannels& extra;
+  const RenderOptions& options;
+};
+
+// Blends tile (tx, ty); returns the number of Gaussian-pixel evaluations
+// (pixels inside a Gaussian's footprint whose alpha was computed).
+std::size_t BlendTile(const TileJob& job, int tx, int ty, RenderResult& out) {
+  const int x0 = tx * kTileSize, y0 = ty * kTileSize;
+  const int x1 = std::min(x0 + kTileSize, out.width), y1 = std::min(y0 + kTileSize, out.height);
+  const int num_extra = job.extra.count;
+  TileState s;
+  InitTile(x1 - x0, y1 - y0, s);
+  std::vector<float> extra_sums(static_cast<std::size_t>(num_extra) * kTilePixels, 0.0f);
+
+  std::size_t evaluations = 0;
+  const std::size_t begin = job.list_begin[0], end = job.list_begin[1];
+  for (std::size_t e = begin; e < end; ++e) {
+    if ((e - begin) % kStopCheckInterval == kStopCheckInterval - 1 && !AnyActive(s)) break;
+    const uint32_t index = job.entries[e];
+    const PackedGaussian& g = job.sorted[index];
+    const int row_begin = std::max(g.y_min, y0), row_end = std::min(g.y_max, y1 - 1);
+    const int first = std::max(g.x_min, x0) - x0, last = std::min(g.x_max, x1 - 1) - x0;
+    evaluations += static_cast<std::size_t>(last - first + 1) * (row_end - row_begin + 1);
+    const Segment segment = NarrowestSegment(first, last);
+    if (num_extra == 0) {
+      for (int y = row_begin; y <= row_end; ++y) BlendSegment<false>(g, x0, y, s, (y - y0) * kTileSize, segment);
+      continue;
+    }
+    const float* values = job.extra.values + static_cast<std::size_t>(job.source_index[index]) * num_extra;
+    for (int y = row_begin; y <= row_end; ++y) {
+      const int row_lane0 = (y - y0) * kTileSize;
+      BlendSegment<true>(g, x0, y, s, row_lane0, segment);
+      AccumulateExtras(values, num_extra, row_lane0 + segment.offset, segment.width, s, extra_sums);
+    }
+  }
+  WriteTile(s, extra_sums, num_extra, x0, y0, x1, y1, job.options, out);
+  return evaluations;
+}
+
+// Sizes the buffers; every pixel is then written by its tile.
+void PrepareResult(int width, int height, int num_extra, RenderResult& result) {
+  result.width = width;
+  result.height = height;
+  const std::size_t pixels = static_cast<std::size_t>(width) * height;
+  result.rgb.resize(3 * pixels);
+  result.alpha.resize(pixels);
+  result.depth.resize(pixels);
+  result.depth_median.resize(pixels);
+  result.n_contrib.resize(pixels);
+  result.num_extra = num_extra;
+  result.extra.resize(static_cast<std::size_t>(num_extra) * pixels);
+}
+
+}  // namespace
+
+Renderer::Renderer() : workspace_(std::make_unique<Workspace>()) {}
+Renderer::~Renderer() = default;
+Renderer::Renderer(Renderer&&) noexcept = default;
+Renderer& Renderer::operator=(Renderer&&) noexcept = default;
+
+void Renderer::Render(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                      const RenderOptions& options, const ExtraChannels& extra, RenderResult* result,
+                      RenderSummary* summary) {
+  CheckInputs(cloud, camera, options, extra);
+  RenderSummary local_summary;
+  RenderSummary& out = summary ? *summary : local_summary;
+  Workspace& w = *workspace_;
+  const auto run = [&] {
+    const auto start = Clock::now();
+    w.ProjectAndSort(cloud, MakeProjectionCamera(camera, cam_from_world, options.near_plane), options);
+    out.preprocess_ms = MsSince(start);
+
+    const auto binning_start = Clock::now();
+    w.BinIntoTiles(camera.width, camera.height);
+    out.binning_ms = MsSince(binning_start);
+
+    const auto blend_start = Clock::now();
+    PrepareResult(camera.width, camera.height, extra.count, *result);
+    const int num_tiles = w.tiles_x * w.tiles_y;
+    w.tile_evaluations.assign(num_tiles, 0);
+    tbb::parallel_for(0, num_tiles, [&](int t) {
+      const TileJob job{w.sorted, w.source_index, &w.offsets[t], w.entries, extra, options};
+      w.tile_evaluations[t] = BlendTile(job, t % w.tiles_x, t / w.tiles_x, *result);
+    });
+    out.blend_ms = MsSince(blend_start);
+    out.total_ms = MsSince(start);
+  };
+  if (options.num_threads == 0) {
+    run();
+  } else {
+    tbb::task_arena arena(options.num_threads);
+    arena.execute(run);
+  }
+  out.num_gaussians = cloud.size();
+  out.num_visible = w.sorted.size();
+  out.num_tile_intersections = w.entries.size();
+  out.num_evaluations = 0;
+  for (std::size_t e : w.tile_evaluations) out.num_evaluations += e;
+  out.peak_scratch_bytes = w.Bytes();
+}
+
+RenderResult Render(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                    const RenderOptions& options, const ExtraChannels& extra, RenderSummary* summary) {
+  RenderResult result;
+  Renderer().Render(cloud, camera, cam_from_world, options, extra, &result, summary);
+  return result;
+}
+
+}  // namespace ugs

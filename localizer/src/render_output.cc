@@ -1,0 +1,166 @@
+#include "ugs/render/render_output.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+
+#include "ugs/formats/camera_set.h"
+#include "ugs/formats/splat_io.h"
+
+namespace ugs {
+namespace {
+
+std::string Lowercase(std::string text) {
+  std::transform(text.begin(), text.end(), text.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return text;
+}
+
+// One pixel-interleaved buffer (count values per pixel) into planar channels.
+void AppendPlanes(const std::vector<float>& interleaved, std::size_t num_pixels, int count,
+                  const std::vector<std::string>& names, std::vector<ExrChannel>* out) {
+  for (int c = 0; c < count; ++c) {
+    ExrChannel channel{names[c], std::vector<float>(num_pixels)};
+    for (std::size_t p = 0; p < num_pixels; ++p) channel.values[p] = interleaved[p * count + c];
+    out->push_back(std::move(channel));
+  }
+}
+
+std::string DistortionNote(const std::string& camera_path, const Distortion& d) {
+  std::ostringstream out;
+  out << camera_path << ": has distortion (k1 " << d.k1 << ", k2 " << d.k2 << ", p1 " << d.p1 << ", p2 " << d.p2
+      << ", k3 " << d.k3 << "); rendering the undistorted pinhole camera (same fx, fy, cx, cy)";
+  return out.str();
+}
+
+}  // namespace
+
+RenderFileKind RenderFileKindFromPath(const std::string& path) {
+  const std::string extension = Lowercase(std::filesystem::path(path).extension().string());
+  if (extension == ".png") return RenderFileKind::kPng;
+  if (extension == ".exr") return RenderFileKind::kExr;
+  throw std::invalid_argument(path + ": unknown output extension \"" + extension + "\" (use .png or .exr)");
+}
+
+Image RenderResultToImage(const RenderResult& render) {
+  Image image(render.width, render.height, 3);
+  image.data = render.rgb;
+  return image;
+}
+
+std::vector<ExrChannel> RenderResultToExrChannels(const RenderResult& render) {
+  const std::size_t num_pixels = std::size_t(render.width) * render.height;
+  std::vector<ExrChannel> channels;
+  AppendPlanes(render.rgb, num_pixels, 3, {"R", "G", "B"}, &channels);
+  channels.push_back({"A", render.alpha});
+  channels.push_back({"depth", render.depth});
+  channels.push_back({"depth_median", render.depth_median});
+  ExrChannel n_contrib{"n_contrib", std::vector<float>(num_pixels)};
+  for (std::size_t p = 0; p < num_pixels; ++p) n_contrib.values[p] = float(render.n_contrib[p]);
+  channels.push_back(std::move(n_contrib));
+  std::vector<std::string> extra_names;
+  for (int e = 0; e < render.num_extra; ++e) extra_names.push_back("extra_" + std::to_string(e));
+  AppendPlanes(render.extra, num_pixels, render.num_extra, extra_names, &channels);
+  return channels;
+}
+
+void WriteRenderResult(const std::string& path, const RenderResult& render) {
+  switch (RenderFileKindFromPath(path)) {
+    case RenderFileKind::kPng:
+      WritePng(path, RenderResultToImage(render));
+      break;
+    case RenderFileKind::kExr:
+      WriteExr(path, render.width, render.height, RenderResultToExrChannels(render));
+      break;
+  }
+}
+
+std::array<float, 3> ParseBackground(const std::string& text) {
+  std::array<float, 3> rgb{};
+  std::size_t start = 0;
+  for (int c = 0; c < 3; ++c) {
+    const std::size_t comma = text.find(',', start);
+    const bool last = c == 2;
+    if (last != (comma == std::string::npos))
+      throw std::invalid_argument("--background \"" + text + "\": expected three numbers r,g,b");
+    const std::string token = text.substr(start, last ? std::string::npos : comma - start);
+    char* end = nullptr;
+    const double value = std::strtod(token.c_str(), &end);
+    if (token.empty() || end != token.c_str() + token.size() || !std::isfinite(value) || value < 0 || value > 1)
+      throw std::invalid_argument("--background \"" + text + "\": \"" + token + "\" is not a number in [0, 1]");
+    rgb[c] = float(value);
+    start = comma + 1;
+  }
+  return rgb;
+}
+
+std::string RenderCommandOptions::Validate() const {
+  if (map_path.empty()) return "--map is empty.";
+  if (camera_path.empty()) return "--camera is empty.";
+  if (output_path.empty()) return "--out is empty.";
+  try {
+    RenderFileKindFromPath(output_path);
+    ParseBackground(background);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  if (sh_degree < -1 || sh_degree > 3) return "--sh-degree must be in [-1, 3] (is " + std::to_string(sh_degree) + ").";
+  if (!std::isfinite(near_plane) || near_plane <= 0) {
+    std::ostringstream out;
+    out << "--near must be > 0 (is " << near_plane << ").";
+    return out.str();
+  }
+  if (num_threads < 0) return "--threads must be >= 0 (is " + std::to_string(num_threads) + ").";
+  return "";
+}
+
+RenderOptions ToRenderOptions(const RenderCommandOptions& options) {
+  RenderOptions render;
+  render.near_plane = options.near_plane;
+  render.sh_degree = options.sh_degree;
+  render.num_threads = options.num_threads;
+  const std::array<float, 3> background = ParseBackground(options.background);
+  std::copy(background.begin(), background.end(), render.background);
+  return render;
+}
+
+RenderCommandReport RunRenderCommand(const RenderCommandOptions& options) {
+  if (const std::string error = options.Validate(); !error.empty()) throw std::invalid_argument(error);
+  RenderCommandReport report;
+
+  // The camera first: it is small, so a typo in it fails before a large map
+  // is read.
+  const CameraJson camera_json = ReadCameraJson(options.camera_path);
+  PinholeCamera camera = camera_json.camera;
+  if (!camera.distortion.IsZero()) {
+    report.notes.push_back(DistortionNote(options.camera_path, camera.distortion));
+    camera = camera.WithoutDistortion();
+  }
+
+  SplatFormat format = SplatFormat::kInriaPly;
+  const GaussianCloud cloud = ReadSplatFile(options.map_path, &format);
+  report.map_format = SplatFormatName(format);
+  report.num_gaussians = cloud.size();
+  report.sh_degree = cloud.sh_degree;
+  report.width = camera.width;
+  report.height = camera.height;
+
+  const RenderResult render =
+      Render(cloud, camera, camera_json.cam_from_world, ToRenderOptions(options), {}, &report.summary);
+  WriteRenderResult(options.output_path, render);
+  return report;
+}
+
+std::string DescribeRenderReport(const RenderCommandOptions& options, const RenderCommandReport& report) {
+  char line[512];
+  std::snprintf(line, sizeof(line), "rendered %dx%d from %zu Gaussians (%s, SH degree %d) in %.1f ms, %zu visible -> %s",
+                report.width, report.height, report.num_gaussians, report.map_format.c_str(), report.sh_degree,
+                report.summary.total_ms, report.summary.num_visible, options.output_path.c_str());
+  return line;
+}
+
+}  // namespace ugs

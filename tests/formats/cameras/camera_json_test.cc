@@ -1,0 +1,126 @@
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "test_util.h"
+#include "ugs/formats/camera_set.h"
+#include "ugs/formats/error.h"
+
+namespace ugs {
+namespace {
+
+using test::TempDir;
+using test::WriteText;
+
+FormatError ReadError(const TempDir& dir, const std::string& text) {
+  const std::string path = dir.File("CAMERA.json");
+  WriteText(path, text);
+  try {
+    ReadCameraJson(path);
+  } catch (const FormatError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no error for " << text;
+  return FormatError("", "", "");
+}
+
+constexpr const char* kPose = R"("cam_from_world": {"qvec": [1, 0, 0, 0], "tvec": [0, 0, 0]})";
+
+TEST(CameraJsonTest, ReadsTheDocumentedSchemaWithoutConversion) {
+  const TempDir dir;
+  const std::string path = dir.File("CAMERA.json");
+  WriteText(path, R"({"width": 1080, "height": 1920, "fx": 1375.52, "fy": 1374.49,
+      "cx": 554.058, "cy": 964.768,
+      "distortion": [0.0578421, -0.0805099, -0.000980296, 0.00015575, 0],
+      "cam_from_world": {"qvec": [0, 0, 1, 0], "tvec": [1, 2, 3]}})");
+  const CameraJson camera = ReadCameraJson(path);
+  EXPECT_EQ(camera.camera.width, 1080);
+  EXPECT_EQ(camera.camera.height, 1920);
+  EXPECT_EQ(camera.camera.cx, 554.058);  // already the project's convention
+  EXPECT_EQ(camera.camera.cy, 964.768);
+  EXPECT_EQ(camera.camera.distortion.k2, -0.0805099);
+  EXPECT_EQ(camera.camera.distortion.p2, 0.00015575);
+  // 180 degrees about y, then t.
+  EXPECT_LT((camera.cam_from_world * Eigen::Vector3d(1, 1, 1) - Eigen::Vector3d(0, 3, 2)).norm(),
+            1e-15);
+}
+
+TEST(CameraJsonTest, DistortionFormsAndAbsence) {
+  const TempDir dir;
+  const std::string path = dir.File("CAMERA.json");
+  const std::string intrinsics =
+      R"("width": 4, "height": 3, "fx": 2, "fy": 2, "cx": 1.5, "cy": 1, )";
+  WriteText(path, "{" + intrinsics + kPose + "}");
+  EXPECT_TRUE(ReadCameraJson(path).camera.distortion.IsZero());
+  WriteText(path, "{" + intrinsics + R"("distortion": [0.1, 0.2, 0.3, 0.4], )" + kPose + "}");
+  EXPECT_EQ(ReadCameraJson(path).camera.distortion.p2, 0.4);
+  WriteText(path, "{" + intrinsics + R"("distortion": {"k1": 0.5, "k3": 0.25}, )" + kPose + "}");
+  const Distortion d = ReadCameraJson(path).camera.distortion;
+  EXPECT_EQ(d.k1, 0.5);
+  EXPECT_EQ(d.k2, 0);
+  EXPECT_EQ(d.k3, 0.25);
+}
+
+TEST(CameraJsonTest, RoundTrips) {
+  const TempDir dir;
+  CameraJson camera;
+  camera.camera.width = 640;
+  camera.camera.height = 480;
+  camera.camera.fx = 500.5;
+  camera.camera.fy = 501.25;
+  camera.camera.cx = 319.5;
+  camera.camera.cy = 239.5;
+  camera.camera.distortion = {0.1, -0.01, 0.001, 0.002, -0.0003};
+  camera.cam_from_world =
+      Rigid3d(Eigen::Quaterniond(0.3, -0.4, 0.5, 0.1), Eigen::Vector3d(0.25, -1.5, 7));
+  const std::string path = dir.File("out/CAMERA.json");
+  WriteCameraJson(path, camera);
+  const nlohmann::json written = nlohmann::json::parse(test::ReadText(path));
+  EXPECT_EQ(written["cx"], 319.5);
+  EXPECT_EQ(written["cam_from_world"]["tvec"][2], 7);
+
+  const CameraJson read = ReadCameraJson(path);
+  EXPECT_EQ(read.camera.fx, 500.5);
+  EXPECT_EQ(read.camera.cy, 239.5);
+  EXPECT_EQ(read.camera.distortion.k3, -0.0003);
+  EXPECT_TRUE(read.cam_from_world.ToMatrix4().isApprox(camera.cam_from_world.ToMatrix4(), 1e-15));
+
+  EXPECT_THROW(WriteCameraJson(path, CameraJson()), std::invalid_argument);
+}
+
+TEST(CameraJsonTest, ErrorsNameTheField) {
+  const TempDir dir;
+  FormatError e = ReadError(
+      dir, std::string(R"({"width": 4, "height": 3, "fy": 2, "cx": 1, "cy": 1, )") + kPose + "}");
+  EXPECT_EQ(e.field(), "(root)");
+  EXPECT_NE(std::string(e.what()).find("missing key \"fx\""), std::string::npos) << e.what();
+
+  e = ReadError(dir, R"({"width": 4, "height": 3, "fx": 2, "fy": 2, "cx": 1, "cy": 1,
+      "cam_from_world": {"qvec": [1, 0, 0], "tvec": [0, 0, 0]}})");
+  EXPECT_EQ(e.field(), "cam_from_world.qvec");
+  EXPECT_NE(std::string(e.what()).find("expected 4 numbers"), std::string::npos) << e.what();
+
+  e = ReadError(dir, R"({"width": 4, "height": 3, "fx": 2, "fy": 2, "cx": 1, "cy": 1,
+      "cam_from_world": {"qvec": [0, 0, 0, 0], "tvec": [0, 0, 0]}})");
+  EXPECT_EQ(e.field(), "cam_from_world.qvec");
+  EXPECT_NE(std::string(e.what()).find("zero"), std::string::npos) << e.what();
+
+  e = ReadError(dir,
+                std::string(R"({"width": 4, "height": 3, "fx": 0, "fy": 2, "cx": 1, "cy": 1, )") +
+                    kPose + "}");
+  EXPECT_NE(std::string(e.what()).find("fx is 0"), std::string::npos) << e.what();
+
+  e = ReadError(dir,
+                std::string(R"({"width": 0, "height": 3, "fx": 2, "fy": 2, "cx": 1, "cy": 1, )") +
+                    kPose + "}");
+  EXPECT_EQ(e.field(), "width");
+
+  e = ReadError(dir, std::string(R"({"width": 4, "height": 3, "fx": 2, "fy": 2, "cx": 1, "cy": 1,
+      "distortion": [1, 2, 3], )") +
+                         kPose + "}");
+  EXPECT_EQ(e.field(), "distortion");
+}
+
+}  // namespace
+}  // namespace ugs

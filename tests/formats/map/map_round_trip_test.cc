@@ -1,0 +1,152 @@
+// Exact round trips through the map file: every parameter and attribute, the
+// original order, the provenance, for SH degrees 0..3 and every compression.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "formats/map/map_test_util.h"
+#include "ugs/formats/map_file.h"
+
+namespace ugs {
+namespace {
+
+void ExpectSameParameters(const UncertaintyMap& expected, const UncertaintyMap& actual) {
+  EXPECT_EQ(actual.gaussians.sh_degree, expected.gaussians.sh_degree);
+  EXPECT_EQ(actual.gaussians.means, expected.gaussians.means);
+  EXPECT_EQ(actual.gaussians.log_scales, expected.gaussians.log_scales);
+  EXPECT_EQ(actual.gaussians.rotations, expected.gaussians.rotations);
+  EXPECT_EQ(actual.gaussians.opacity_logits, expected.gaussians.opacity_logits);
+  EXPECT_EQ(actual.gaussians.sh, expected.gaussians.sh);
+  EXPECT_EQ(actual.uncertainty, expected.uncertainty);
+  EXPECT_EQ(actual.information, expected.information);
+}
+
+class MapRoundTripTest : public ::testing::TestWithParam<int> {};
+
+TEST_P(MapRoundTripTest, RestoresEveryParameterInTheOriginalOrder) {
+  const int sh_degree = GetParam();
+  test::MapTempDir dir;
+  const std::string path = dir.Path("map.vdb");
+  UncertaintyMap map = test::RandomMap(700, sh_degree, 11 + sh_degree);
+  map.provenance = test::FullProvenance();
+  WriteMapFile(path, map);
+  const UncertaintyMap read = ReadMapFile(path);
+  ExpectSameParameters(map, read);
+  EXPECT_EQ(read.provenance, map.provenance);
+  EXPECT_GT(read.voxel_size, 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(ShDegrees, MapRoundTripTest, ::testing::Values(0, 1, 2, 3));
+
+TEST(MapFileTest, EveryCompressionRoundTripsExactly) {
+  test::MapTempDir dir;
+  const UncertaintyMap map = test::RandomMap(300, 1, 5);
+  for (MapCompression compression : {MapCompression::kNone, MapCompression::kBlosc, MapCompression::kZip}) {
+    const std::string path = dir.Path("map-" + std::to_string(static_cast<int>(compression)) + ".vdb");
+    WriteMapFile(path, map, {compression});
+    ExpectSameParameters(map, ReadMapFile(path));
+  }
+}
+
+TEST(MapFileTest, MeansSurviveExactlyAtExtremeMagnitudes) {
+  // Voxel offsets are stored in float: exact only because the point grid's
+  // voxel size is a power of two (<= 1); subnormals and large values probe it.
+  test::MapTempDir dir;
+  const std::string path = dir.Path("map.vdb");
+  UncertaintyMap map = test::RandomMap(64, 0, 3);
+  const float extremes[] = {1e-40f, -3e-39f, 1.17549435e-38f, 12345.678f, -98765.4f, 0.1f, 1e-7f, 0.0f};
+  for (std::size_t i = 0; i < map.gaussians.means.size(); ++i) {
+    map.gaussians.means[i] = extremes[i % std::size(extremes)] * (i % 3 == 0 ? 1.0f : 1.0001f);
+  }
+  WriteMapFile(path, map);
+  EXPECT_EQ(ReadMapFile(path).gaussians.means, map.gaussians.means);
+}
+
+TEST(MapFileTest, InformationIsOptional) {
+  test::MapTempDir dir;
+  const std::string path = dir.Path("map.vdb");
+  const UncertaintyMap map = test::RandomMap(200, 0, 7, /*with_information=*/false);
+  WriteMapFile(path, map);
+  const UncertaintyMap read = ReadMapFile(path);
+  EXPECT_TRUE(read.information.empty());
+  ExpectSameParameters(map, read);
+}
+
+TEST(MapFileTest, EmptyMapRoundTrips) {
+  test::MapTempDir dir;
+  const std::string path = dir.Path("map.vdb");
+  UncertaintyMap map;
+  map.gaussians.sh_degree = 2;
+  map.provenance = test::FullProvenance();
+  WriteMapFile(path, map);
+  UncertaintyField field;
+  const UncertaintyMap read = ReadMapFile(path, &field);
+  EXPECT_EQ(read.gaussians.size(), 0u);
+  EXPECT_EQ(read.gaussians.sh_degree, 2);
+  EXPECT_EQ(read.provenance, map.provenance);
+  EXPECT_EQ(field.active_voxels(), 0u);
+  EXPECT_EQ(field.At(Eigen::Vector3d(1, 2, 3)), 0.0f);
+}
+
+TEST(MapFileTest, CoincidentAndSingleGaussiansGetAUsableVoxelSize) {
+  test::MapTempDir dir;
+  const std::string path = dir.Path("map.vdb");
+  UncertaintyMap map = test::RandomMap(50, 0, 9);
+  for (std::size_t i = 0; i < map.gaussians.means.size(); ++i) map.gaussians.means[i] = (i % 3) + 0.5f;
+  WriteMapFile(path, map);
+  const UncertaintyMap read = ReadMapFile(path);
+  EXPECT_GT(read.voxel_size, 0.0);
+  EXPECT_TRUE(std::isfinite(read.voxel_size));
+  ExpectSameParameters(map, read);
+  const UncertaintyMap one = test::RandomMap(1, 3, 2);
+  WriteMapFile(path, one);
+  ExpectSameParameters(one, ReadMapFile(path));
+}
+
+TEST(MapFileTest, GivenVoxelSizeIsKept) {
+  test::MapTempDir dir;
+  const std::string path = dir.Path("map.vdb");
+  UncertaintyMap map = test::RandomMap(100, 0, 4);
+  map.voxel_size = 0.37;
+  WriteMapFile(path, map);
+  EXPECT_DOUBLE_EQ(ReadMapFile(path).voxel_size, 0.37);
+}
+
+TEST(MapFileTest, RewritingAReadMapGivesTheSameField) {
+  test::MapTempDir dir;
+  const std::string first = dir.Path("first.vdb");
+  const std::string second = dir.Path("second.vdb");
+  WriteMapFile(first, test::RandomMap(400, 0, 21));
+  WriteMapFile(second, ReadMapFile(first));
+  const UncertaintyField a = UncertaintyField::Load(first);
+  const UncertaintyField b = UncertaintyField::Load(second);
+  EXPECT_EQ(a.voxel_size(), b.voxel_size());
+  EXPECT_EQ(a.active_voxels(), b.active_voxels());
+  for (double x = -5; x <= 5; x += 0.37) {
+    EXPECT_EQ(a.At(Eigen::Vector3d(x, 0.3 * x, -0.5 * x)), b.At(Eigen::Vector3d(x, 0.3 * x, -0.5 * x)));
+  }
+}
+
+TEST(MapFileTest, FailedWriteLeavesNoFile) {
+  test::MapTempDir dir;
+  const std::string path = dir.Path("no-such-folder/map.vdb");
+  EXPECT_THROW(WriteMapFile(path, test::RandomMap(10, 0, 1)), FormatError);
+  EXPECT_FALSE(std::filesystem::exists(path));
+  EXPECT_FALSE(std::filesystem::exists(path + ".partial"));
+}
+
+TEST(MapFileTest, IsMapFileSniffsTheOpenVdbMagic) {
+  test::MapTempDir dir;
+  const std::string map_path = dir.Path("map.vdb");
+  const std::string ply_path = dir.Path("map.ply");
+  WriteMapFile(map_path, test::RandomMap(10, 0, 1));
+  test::WriteBytes(ply_path, "ply\nformat binary_little_endian 1.0\nend_header\n");
+  EXPECT_TRUE(IsMapFile(map_path));
+  EXPECT_FALSE(IsMapFile(ply_path));
+  EXPECT_FALSE(IsMapFile(dir.Path("missing.vdb")));
+}
+
+}  // namespace
+}  // namespace ugs

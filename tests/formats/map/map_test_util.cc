@@ -1,0 +1,110 @@
+#include "formats/map/map_test_util.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+namespace ugs::test {
+namespace {
+
+constexpr std::string_view kSealMagic = "UGSMAPCK";
+constexpr std::size_t kSealBytes = 20;
+
+void AppendLe(std::string& out, std::uint64_t value, int bytes) {
+  for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((value >> (8 * i)) & 0xff));
+}
+
+// Bitwise CRC-32 (IEEE, reflected): the checksum zlib's crc32 computes.
+std::uint32_t Crc32(std::string_view data) {
+  std::uint32_t crc = 0xffffffffu;
+  for (unsigned char byte : data) {
+    crc ^= byte;
+    for (int bit = 0; bit < 8; ++bit) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+
+}  // namespace
+
+MapTempDir::MapTempDir() {
+  static std::atomic<int> counter{0};
+  dir_ = std::filesystem::temp_directory_path() /
+         ("ugs-map-test-" + std::to_string(getpid()) + "-" + std::to_string(counter++));
+  std::filesystem::create_directories(dir_);
+}
+
+MapTempDir::~MapTempDir() {
+  std::error_code ignored;
+  std::filesystem::remove_all(dir_, ignored);
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+void WriteBytes(const std::string& path, std::string_view bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!out) throw std::runtime_error("cannot write " + path);
+}
+
+UncertaintyMap RandomMap(std::size_t n, int sh_degree, std::uint32_t seed, bool with_information) {
+  std::mt19937 rng(seed);
+  auto uniform = [&rng](float lo, float hi) { return std::uniform_real_distribution<float>(lo, hi)(rng); };
+  UncertaintyMap map;
+  GaussianCloud& cloud = map.gaussians;
+  cloud.sh_degree = sh_degree;
+  cloud.resize(n);
+  for (float& v : cloud.means) v = uniform(-5.0f, 5.0f);
+  for (float& v : cloud.log_scales) v = uniform(-6.0f, -1.0f);
+  for (float& v : cloud.rotations) v = uniform(-1.0f, 1.0f);
+  for (float& v : cloud.opacity_logits) v = uniform(-4.0f, 4.0f);
+  for (float& v : cloud.sh) v = uniform(-1.5f, 1.5f);
+  for (std::size_t i = 0; i < n; ++i) {
+    map.uncertainty.push_back(uniform(0.01f, 1.0f));
+    if (with_information) map.information.push_back(1.0f / map.uncertainty.back());
+  }
+  return map;
+}
+
+MapProvenance FullProvenance() {
+  MapProvenance p;
+  p.source = "/data/scenes/chess/point_cloud.ply";
+  p.source_format = "inria-ply";
+  p.num_views = 1234;
+  p.cameras = "/data/scenes/chess/transforms_train.json";
+  p.parameter_set = "mean,log_scale";
+  p.output = "rgb+depth";
+  p.lambda = 1e-6;
+  p.uncertainty_definition = "variance 1 / (tr(G) + lambda)\nover mean and log_scale, \xc2\xb5m units";
+  p.created_by = "ugs-map 0.1.0";
+  p.created_at = "2025-01-02T03:04:05Z";
+  return p;
+}
+
+std::string Sealed(std::string_view content) {
+  std::string bytes(content);
+  bytes += kSealMagic;
+  AppendLe(bytes, content.size(), 8);
+  AppendLe(bytes, Crc32(content), 4);
+  return bytes;
+}
+
+std::string Unsealed(const std::string& path) {
+  std::string bytes = ReadBytes(path);
+  if (bytes.size() < kSealBytes || bytes.compare(bytes.size() - kSealBytes, kSealMagic.size(), kSealMagic) != 0) {
+    throw std::runtime_error(path + " is not sealed");
+  }
+  bytes.resize(bytes.size() - kSealBytes);
+  return bytes;
+}
+
+}  // namespace ugs::test

@@ -1,0 +1,312 @@
+// Files built with OpenVDB directly: the documented layout is what plain
+// OpenVDB sees, and maps with a changed version, missing or mistyped grids,
+// attributes or metadata, inconsistent counts or indices, or non-finite values
+// are rejected with a FormatError saying what is wrong. The only test file
+// that includes OpenVDB (its headers are heavy).
+#include <gtest/gtest.h>
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/points/PointAttribute.h>
+#include <openvdb/points/PointCount.h>
+#include <openvdb/points/PointDataGrid.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <stdexcept>
+#include <vector>
+#include <string>
+
+#include "formats/map/map_test_util.h"
+#include "ugs/formats/map_file.h"
+
+namespace ugs {
+namespace {
+
+namespace vdb = openvdb;
+namespace vdbp = openvdb::points;
+
+constexpr std::size_t kCount = 300;
+
+using Mutation = std::function<void(vdb::MetaMap&, vdb::GridPtrVec&)>;
+
+// insertMeta refuses to change a value's type.
+void Retyped(vdb::MetaMap& meta, const std::string& key, const vdb::Metadata& value) {
+  meta.removeMeta(key);
+  meta.insertMeta(key, value);
+}
+
+class MapFixtureTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    vdb::initialize();
+    map_ = test::RandomMap(kCount, 1, 17);
+    map_.provenance = test::FullProvenance();
+    WriteMapFile(good_, map_);
+  }
+
+  // The good map read with plain OpenVDB, changed by mutate, written back and
+  // (unless told otherwise) sealed; returns its path.
+  std::string Rewritten(const Mutation& mutate, bool seal = true) {
+    vdb::io::File in(good_);
+    in.open(false);
+    vdb::MetaMap::Ptr meta = in.getMetadata();
+    vdb::GridPtrVecPtr grids = in.getGrids();
+    in.close();
+    mutate(*meta, *grids);
+    const std::string plain = dir_.Path("plain.vdb");
+    vdb::io::File out(plain);
+    out.write(*grids, *meta);
+    out.close();
+    const std::string path = dir_.Path("changed.vdb");
+    test::WriteBytes(path, seal ? test::Sealed(test::ReadBytes(plain)) : test::ReadBytes(plain));
+    return path;
+  }
+
+  static vdbp::PointDataGrid& Points(vdb::GridPtrVec& grids) {
+    for (const vdb::GridBase::Ptr& grid : grids) {
+      if (grid->getName() == "gaussians") return *vdb::gridPtrCast<vdbp::PointDataGrid>(grid);
+    }
+    throw std::runtime_error("no gaussians grid");
+  }
+
+  static void Remove(vdb::GridPtrVec& grids, const std::string& name) {
+    std::erase_if(grids, [&](const vdb::GridBase::Ptr& grid) { return grid->getName() == name; });
+  }
+
+  // The first leaf holding at least two points.
+  static vdbp::PointDataTree::LeafNodeType& BusyLeaf(vdb::GridPtrVec& grids) {
+    for (auto leaf = Points(grids).tree().beginLeaf(); leaf; ++leaf) {
+      if (leaf->pointCount() >= 2) return *leaf;
+    }
+    throw std::runtime_error("no leaf with two points");
+  }
+
+  ::testing::AssertionResult ReadFails(const Mutation& mutate, const std::vector<std::string_view>& parts) {
+    const std::string path = Rewritten(mutate);
+    return test::FailsWith([&] { ReadMapFile(path); }, path, parts);
+  }
+
+  test::MapTempDir dir_;
+  const std::string good_ = dir_.Path("good.vdb");
+  UncertaintyMap map_;
+};
+
+TEST_F(MapFixtureTest, PlainOpenVdbSeesTheDocumentedLayout) {
+  vdb::io::File file(good_);
+  file.open(false);
+  const vdb::MetaMap::Ptr meta = file.getMetadata();
+  EXPECT_EQ(meta->metaValue<std::int32_t>("ugs_format_version"), kMapFormatVersion);
+  EXPECT_EQ(meta->metaValue<std::int32_t>("ugs_sh_degree"), 1);
+  EXPECT_EQ(meta->metaValue<std::int64_t>("ugs_num_gaussians"), static_cast<std::int64_t>(kCount));
+  EXPECT_EQ(meta->metaValue<std::int32_t>("ugs_num_views"), map_.provenance.num_views);
+  EXPECT_EQ(meta->metaValue<double>("ugs_lambda"), map_.provenance.lambda);
+  EXPECT_EQ(meta->metaValue<std::string>("ugs_source"), map_.provenance.source);
+  EXPECT_EQ(meta->metaValue<std::string>("ugs_created_by"), map_.provenance.created_by);
+
+  const auto points = vdb::gridPtrCast<vdbp::PointDataGrid>(file.readGrid("gaussians"));
+  ASSERT_TRUE(points);
+  EXPECT_EQ(vdbp::pointCount(points->tree()), kCount);
+  const double voxel = points->voxelSize()[0];
+  EXPECT_EQ(std::exp2(std::round(std::log2(voxel))), voxel) << "the point grid's voxel is a power of two";
+  const auto leaf = points->tree().cbeginLeaf();
+  ASSERT_TRUE(leaf);
+  const vdbp::AttributeSet::Descriptor& descriptor = leaf->attributeSet().descriptor();
+  const struct {
+    const char* name;
+    const char* type;
+    vdb::Index stride;
+  } expected[] = {{"P", "vec3s", 1},          {"index", "int32", 1},       {"log_scale", "vec3s", 1},
+                  {"rotation", "float", 4},    {"opacity_logit", "float", 1}, {"sh_0", "vec3s", 1},
+                  {"sh_1", "vec3s", 1},        {"sh_2", "vec3s", 1},        {"sh_3", "vec3s", 1},
+                  {"uncertainty", "float", 1}, {"information", "float", 1}};
+  EXPECT_EQ(descriptor.size(), std::size(expected));
+  for (const auto& attribute : expected) {
+    const std::size_t at = descriptor.find(attribute.name);
+    ASSERT_NE(at, vdbp::AttributeSet::INVALID_POS) << attribute.name;
+    const vdbp::AttributeArray& array = leaf->constAttributeArray(at);
+    EXPECT_EQ(array.valueType(), attribute.type) << attribute.name;
+    EXPECT_EQ(array.codecType(), "null") << attribute.name << " must be lossless";
+    EXPECT_EQ(array.stride(), attribute.stride) << attribute.name;
+  }
+
+  const auto field = vdb::gridPtrCast<vdb::FloatGrid>(file.readGrid("uncertainty"));
+  ASSERT_TRUE(field);
+  EXPECT_GT(field->activeVoxelCount(), 0u);
+  EXPECT_EQ(field->background(), *std::max_element(map_.uncertainty.begin(), map_.uncertainty.end()));
+}
+
+TEST_F(MapFixtureTest, OtherVersionIsNamedBeforeAnythingElse) {
+  // The grids are gone too: the version must still be the reported problem.
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec& grids) {
+        meta.insertMeta("ugs_format_version", vdb::Int32Metadata(kMapFormatVersion + 1));
+        grids.clear();
+      },
+      {"ugs_format_version", "version " + std::to_string(kMapFormatVersion + 1),
+       "reads version " + std::to_string(kMapFormatVersion)}));
+}
+
+TEST_F(MapFixtureTest, VersionMismatchAlsoStopsTheFieldLoader) {
+  const std::string path = Rewritten([](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+    meta.insertMeta("ugs_format_version", vdb::Int32Metadata(0));
+  });
+  EXPECT_TRUE(test::FailsWith([&] { UncertaintyField::Load(path); }, path, {"version 0"}));
+}
+
+TEST_F(MapFixtureTest, OpenVdbFileThatIsNotAMap) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec& grids) {
+        meta.clearMetadata();
+        grids = {vdb::FloatGrid::create(0.0f)};
+      },
+      {"ugs_format_version", "not a UGS map"}));
+}
+
+TEST_F(MapFixtureTest, MetadataOfTheWrongTypeOrMissing) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { Retyped(meta, "ugs_sh_degree", vdb::StringMetadata("1")); },
+      {"metadata \"ugs_sh_degree\"", "has type string, expected int32"}));
+  EXPECT_TRUE(ReadFails([](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.removeMeta("ugs_created_at"); },
+                        {"metadata \"ugs_created_at\"", "missing"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { Retyped(meta, "ugs_lambda", vdb::FloatMetadata(1e-6f)); },
+      {"metadata \"ugs_lambda\"", "expected double"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_sh_degree", vdb::Int32Metadata(4)); },
+      {"ugs_sh_degree", "outside 0..3"}));
+}
+
+TEST_F(MapFixtureTest, MissingGrids) {
+  EXPECT_TRUE(ReadFails([](vdb::MetaMap&, vdb::GridPtrVec& grids) { Remove(grids, "uncertainty"); },
+                        {"grid \"uncertainty\"", "missing"}));
+  EXPECT_TRUE(ReadFails([](vdb::MetaMap&, vdb::GridPtrVec& grids) { Remove(grids, "gaussians"); },
+                        {"grid \"gaussians\"", "missing"}));
+  const std::string path = Rewritten([](vdb::MetaMap&, vdb::GridPtrVec& grids) { Remove(grids, "uncertainty"); });
+  EXPECT_TRUE(test::FailsWith([&] { UncertaintyField::Load(path); }, path, {"grid \"uncertainty\"", "missing"}));
+}
+
+TEST_F(MapFixtureTest, GridsOfTheWrongType) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        Remove(grids, "gaussians");
+        auto impostor = vdb::FloatGrid::create(0.0f);
+        impostor->setName("gaussians");
+        grids.push_back(impostor);
+      },
+      {"grid \"gaussians\"", "has type Tree_float_5_4_3", "expected Tree_ptdataidx32_5_4_3"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        Remove(grids, "uncertainty");
+        auto impostor = vdb::DoubleGrid::create(0.0);
+        impostor->setName("uncertainty");
+        grids.push_back(impostor);
+      },
+      {"grid \"uncertainty\"", "has type Tree_double_5_4_3"}));
+}
+
+TEST_F(MapFixtureTest, MissingAttributes) {
+  for (const char* name : {"index", "log_scale", "rotation", "opacity_logit", "sh_3", "uncertainty"}) {
+    EXPECT_TRUE(ReadFails(
+        [&](vdb::MetaMap&, vdb::GridPtrVec& grids) { vdbp::dropAttribute(Points(grids).tree(), name); },
+        {"attribute \"" + std::string(name) + "\"", "missing"}));
+  }
+  // The SH degree in the metadata asks for more coefficients than stored.
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_sh_degree", vdb::Int32Metadata(2)); },
+      {"attribute \"sh_4\"", "missing"}));
+}
+
+TEST_F(MapFixtureTest, AttributesOfTheWrongTypeOrStride) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::dropAttribute(Points(grids).tree(), "opacity_logit");
+        vdbp::appendAttribute<double>(Points(grids).tree(), "opacity_logit");
+      },
+      {"attribute \"opacity_logit\"", "has type double", "expected float"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::dropAttribute(Points(grids).tree(), "rotation");
+        vdbp::appendAttribute<float>(Points(grids).tree(), "rotation");
+      },
+      {"attribute \"rotation\"", "stride 1", "expected float with stride 4"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::dropAttribute(Points(grids).tree(), "index");
+        vdbp::appendAttribute<std::int64_t>(Points(grids).tree(), "index");
+      },
+      {"attribute \"index\"", "has type int64"}));
+}
+
+TEST_F(MapFixtureTest, CountThatDisagreesWithThePoints) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        meta.insertMeta("ugs_num_gaussians", vdb::Int64Metadata(kCount + 1));
+      },
+      {"grid \"gaussians\"", "holds 300 points", "says 301"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        meta.insertMeta("ugs_num_gaussians", vdb::Int64Metadata(kCount - 1));
+      },
+      {"grid \"gaussians\"", "holds 300 points", "says 299"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_num_gaussians", vdb::Int64Metadata(-3)); },
+      {"ugs_num_gaussians", "-3"}));
+}
+
+TEST_F(MapFixtureTest, DuplicateOrOutOfRangeIndices) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        auto& leaf = BusyLeaf(grids);
+        vdbp::AttributeWriteHandle<std::int32_t> index(leaf.attributeArray("index"));
+        index.set(1, index.get(0));
+      },
+      {"attribute \"index\"", "appears twice"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::AttributeWriteHandle<std::int32_t> index(BusyLeaf(grids).attributeArray("index"));
+        index.set(0, static_cast<std::int32_t>(kCount) + 5);
+      },
+      {"attribute \"index\"", "305 is outside 0..299"}));
+}
+
+TEST_F(MapFixtureTest, NonFiniteValuesInTheFile) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::AttributeWriteHandle<float> uncertainty(BusyLeaf(grids).attributeArray("uncertainty"));
+        uncertainty.set(0, std::numeric_limits<float>::quiet_NaN());
+      },
+      {"attribute \"uncertainty\"", "not a finite number"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::AttributeWriteHandle<vdb::Vec3f> log_scale(BusyLeaf(grids).attributeArray("log_scale"));
+        log_scale.set(0, vdb::Vec3f(0.0f, std::numeric_limits<float>::infinity(), 0.0f));
+      },
+      {"grid \"gaussians\"", "log_scales", "not a finite number"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        for (const vdb::GridBase::Ptr& grid : grids) {
+          if (auto field = vdb::gridPtrCast<vdb::FloatGrid>(grid)) {
+            field->tree().setValue(field->tree().cbeginValueOn().getCoord(), std::numeric_limits<float>::quiet_NaN());
+          }
+        }
+      },
+      {"grid \"uncertainty\"", "not a finite number"}));
+}
+
+TEST_F(MapFixtureTest, UnsealedOpenVdbFileIsRejected) {
+  const std::string path = Rewritten([](vdb::MetaMap&, vdb::GridPtrVec&) {}, /*seal=*/false);
+  EXPECT_TRUE(test::FailsWith([&] { ReadMapFile(path); }, path, {"no UGS integrity trailer"}));
+}
+
+TEST_F(MapFixtureTest, ResealedUnchangedMapReadsBack) {
+  // The fixture path itself works: without a change the rewritten map loads.
+  const std::string path = Rewritten([](vdb::MetaMap&, vdb::GridPtrVec&) {});
+  const UncertaintyMap read = ReadMapFile(path);
+  EXPECT_EQ(read.gaussians.means, map_.gaussians.means);
+  EXPECT_EQ(read.uncertainty, map_.uncertainty);
+}
+
+}  // namespace
+}  // namespace ugs
