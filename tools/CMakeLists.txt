@@ -5,6 +5,10 @@ if(TARGET ugs_mapper)
   target_include_directories(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests)
   target_link_libraries(ugs-bench-render PRIVATE ugs_render ugs_mapper ugs_formats TBB::tbb CLI11::CLI11)
   target_compile_definitions(ugs-bench-render PRIVATE UGS_SHARED_DATA_DIR="${UGS_SHARED_DATA_DIR}")
+
+  add_executable(ugs-bench-fisher bench_fisher.cc)
+  target_link_libraries(ugs-bench-fisher PRIVATE ugs_mapper ugs_render ugs_formats TBB::tbb CLI11::CLI11)
+  target_compile_definitions(ugs-bench-fisher PRIVATE UGS_SHARED_DATA_DIR="${UGS_SHARED_DATA_DIR}")
 endif()
 
 add_executable(ugs-bench-map-file bench_map_file.cc)

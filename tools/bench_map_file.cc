@@ -51,6 +51,29 @@ std::string DefaultSplatPath() {
   return (data / "splats" / "playcanvas_biker.compressed.ply").string();
 }
 
+// The cloud at SH degree sh_degree: the coefficients it has are kept, the
+// missing bands get small random values (a file size and load time probe).
+ugs::GaussianCloud WithShDegree(const ugs::GaussianCloud& cloud, int sh_degree) {
+  if (sh_degree <= cloud.sh_degree) return cloud;
+  ugs::GaussianCloud padded = cloud;
+  padded.sh_degree = sh_degree;
+  padded.resize(cloud.size());
+  padded.means = cloud.means;
+  padded.log_scales = cloud.log_scales;
+  padded.rotations = cloud.rotations;
+  padded.opacity_logits = cloud.opacity_logits;
+  const std::size_t k_old = cloud.num_sh_coefficients();
+  const std::size_t k_new = padded.num_sh_coefficients();
+  std::mt19937 random(3);
+  std::normal_distribution<float> band(0.0f, 0.1f);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    for (std::size_t j = 0; j < 3 * k_new; ++j) {
+      padded.sh[3 * k_new * i + j] = j < 3 * k_old ? cloud.sh[3 * k_old * i + j] : band(random);
+    }
+  }
+  return padded;
+}
+
 // Variance-like and rising away from the scene centre (as poorly observed
 // periphery does), times log-normal noise; information is its inverse.
 ugs::UncertaintyMap SyntheticMap(ugs::GaussianCloud cloud, const std::string& source) {
@@ -93,21 +116,45 @@ bool SameParameters(const ugs::UncertaintyMap& a, const ugs::UncertaintyMap& b) 
          a.uncertainty == b.uncertainty && a.information == b.information;
 }
 
+// Median over fresh processes (this program with --load-once) of one load:
+// what ugs-loc pays at start-up, with OpenVDB's symbols still to bind and
+// every buffer on memory never touched before.
+double ColdLoad(const char* self, const std::string& path, int repeats) {
+  std::vector<double> seconds;
+  for (int r = 0; r < repeats; ++r) {
+    const std::string command = "'" + std::string(self) + "' --load-once '" + path + "'";
+    std::FILE* child = popen(command.c_str(), "r");
+    double s = 0;
+    if (!child || std::fscanf(child, "%lf", &s) != 1) s = std::nan("");
+    if (child) pclose(child);
+    seconds.push_back(s);
+  }
+  return Median(seconds);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app("Speed and size of the baked map file against an INRIA PLY of the same Gaussians");
   std::string splat = DefaultSplatPath();
   int repeats = 5;
+  int sh_degree = 0;
   app.add_option("--splat", splat, "splat file to bake a synthetic uncertainty for");
+  app.add_option("--sh-degree", sh_degree, "pad the SH to this degree with random bands")->check(CLI::Range(0, 3));
   app.add_option("--repeats", repeats, "timed loads per variant (median reported)")->check(CLI::PositiveNumber);
+  std::string load_once;
+  app.add_option("--load-once", load_once, "only load this map once and print the seconds (used for cold loads)");
   CLI11_PARSE(app, argc, argv);
+  if (!load_once.empty()) {
+    std::printf("%.4f\n", TimeIt(1, [&] { ugs::ReadMapFile(load_once); }));
+    return 0;
+  }
 
   if (!std::filesystem::exists(splat)) {
     std::printf("skipped: %s not found (set UGS_SHARED_DATA to the shared data folder)\n", splat.c_str());
     return 0;
   }
-  const ugs::UncertaintyMap map = SyntheticMap(ugs::ReadSplatFile(splat), splat);
+  const ugs::UncertaintyMap map = SyntheticMap(WithShDegree(ugs::ReadSplatFile(splat), sh_degree), splat);
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("ugs-bench-map-file-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
@@ -130,10 +177,11 @@ int main(int argc, char** argv) {
     const double load = TimeIt(repeats, [&] { loaded = ugs::ReadMapFile(path, &field); });
     const double field_load = TimeIt(repeats, [&] { field = ugs::UncertaintyField::Load(path); });
     std::printf(
-        "map (%-5s): %.2f MB = %.2fx PLY, write %.3f s, load %.3f s (%.2fx PLY load; field alone %.3f s), "
-        "field %zu voxels of %.4g, exact round trip: %s\n",
+        "map (%-5s): %.2f MB = %.2fx PLY, write %.3f s, load %.3f s (%.2fx PLY load; first load of a fresh "
+        "process %.3f s; field alone %.3f s), field %zu voxels of %.4g, exact round trip: %s\n",
         CompressionName(compression), bytes / 1e6, bytes / ply_bytes, write, load, load / ply_load,
-        field_load, field.active_voxels(), field.voxel_size(), SameParameters(map, loaded) ? "yes" : "NO");
+        ColdLoad(argv[0], path, repeats), field_load, field.active_voxels(), field.voxel_size(),
+        SameParameters(map, loaded) ? "yes" : "NO");
   }
 
   // Point queries at the Gaussians' means, as the localizer asks for lifted points.

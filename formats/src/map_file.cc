@@ -27,6 +27,7 @@
 #include <string_view>
 #include <utility>
 
+#include "ply_header.h"  // whole-file reads into huge-page-backed memory
 #include "ugs/formats/error.h"
 
 namespace ugs {
@@ -91,9 +92,10 @@ constexpr double kMinFieldWeight = 1e-6;
 // Field voxel edge in units of the median nearest-neighbour spacing: a
 // surface voxel then averages about four Gaussians, at the map's resolution.
 constexpr double kFieldVoxelsPerSpacing = 2.0;
-// Point grid voxel edge in units of that spacing: large enough that a leaf
-// (8^3 voxels) holds hundreds of points, which keeps per-leaf overhead small.
-constexpr double kPointVoxelsPerSpacing = 4.0;
+// Point grid voxel edge in units of that spacing: a leaf (8^3 voxels) then
+// holds about a thousand points (biker: 158 leaves), so there are few, large
+// attribute buffers; 4x (728 leaves) loaded a third slower, 16x no faster.
+constexpr double kPointVoxelsPerSpacing = 8.0;
 // Index coordinates stay well inside int32 (OpenVDB's Coord).
 constexpr double kMaxIndexCoordinate = 1 << 30;
 constexpr std::size_t kSpacingSamples = 4096;
@@ -313,7 +315,7 @@ struct VoxelSizes {
 };
 
 // The field's voxel: map.voxel_size, or twice the typical spacing. The point
-// grid's: a power of two near four times that spacing, so that world <->
+// grid's: a power of two near eight times that spacing, so that world <->
 // index scaling is exact, and so is a float mean split into voxel + offset and
 // joined again; at most 1 where the coordinates allow, because scaling up
 // never loses bits (scaling down could, for subnormal coordinates). Throws
@@ -569,23 +571,33 @@ std::uint32_t Crc32(std::string_view bytes) {
   return static_cast<std::uint32_t>(crc);
 }
 
-// The whole file: one read, then everything is parsed from memory (OpenVDB's
-// reads through an ifstream cost a seek and a read syscall per leaf buffer).
-std::string ReadWholeFile(const std::string& path, const std::string& file_path) {
-  std::ifstream file(file_path, std::ios::binary);
-  if (!file) throw FormatError(path, "file", SystemError("cannot open"));
-  file.seekg(0, std::ios::end);
-  const std::streamoff size = file.tellg();
-  if (size < 0) throw FormatError(path, "file", SystemError("cannot size"));
-  std::string bytes(static_cast<std::size_t>(size), '\0');
-  file.seekg(0);
-  if (!file.read(bytes.data(), size)) throw FormatError(path, "file", SystemError("read failed"));
-  return bytes;
-}
+// An input stream buffer over bytes held elsewhere: OpenVDB parses the file
+// in place, without the copy an istringstream would make.
+class MemoryStreamBuf : public std::streambuf {
+ public:
+  explicit MemoryStreamBuf(std::string_view bytes) {
+    char* begin = const_cast<char*>(bytes.data());  // the get area is only read from
+    setg(begin, begin, begin + bytes.size());
+  }
+
+ protected:
+  pos_type seekoff(off_type offset, std::ios_base::seekdir dir, std::ios_base::openmode which) override {
+    const off_type base = dir == std::ios_base::beg   ? 0
+                          : dir == std::ios_base::cur ? gptr() - eback()
+                                                      : egptr() - eback();
+    return seekpos(pos_type(base + offset), which);
+  }
+  pos_type seekpos(pos_type position, std::ios_base::openmode which) override {
+    const off_type at = off_type(position);
+    if (!(which & std::ios_base::in) || at < 0 || at > egptr() - eback()) return pos_type(off_type(-1));
+    setg(eback(), eback() + at, egptr());
+    return position;
+  }
+};
 
 // Appends the integrity trailer to the OpenVDB file at file_path; errors name path.
 void Seal(const std::string& path, const std::string& file_path) {
-  const std::string content = ReadWholeFile(path, file_path);
+  const ply::FileBytes content = ply::ReadFileBytes(file_path);
   std::string trailer(kSealMagic, sizeof(kSealMagic));
   PutLittleEndian(trailer, content.size(), 8);
   PutLittleEndian(trailer, Crc32(content), 4);
@@ -663,7 +675,11 @@ struct OpenMap {
 
 OpenMap OpenMapFile(const std::string& path) {
   InitializeOpenVdb();
-  std::string bytes = ReadWholeFile(path, path);
+  // One read into huge-page-backed memory, then everything is parsed from
+  // memory: OpenVDB's reads through an ifstream cost a seek and a read
+  // syscall per leaf buffer, and 4 KiB page faults on a fresh buffer cost
+  // more than the parsing (see ply::AdviseHugePages).
+  const ply::FileBytes bytes = ply::ReadFileBytes(path);
   VerifySeal(path, bytes);
   OpenMap open;
   // The header on its own first (io::File reads no grid on open), so that a
@@ -675,7 +691,8 @@ OpenMap OpenMapFile(const std::string& path) {
     open.header = ReadHeader(path, *file.getMetadata());
   });
   Guarded(path, "file", [&] {
-    std::istringstream in(std::move(bytes));
+    MemoryStreamBuf buffer(bytes);
+    std::istream in(&buffer);
     open.grids = vdb::io::Stream(in, /*delayLoad=*/false).getGrids();
   });
   return open;
@@ -872,6 +889,17 @@ double CheckField(const std::string& path, const vdb::FloatGrid& field) {
   return size[0];
 }
 
+// Trilinear lookup at a world point. A point whose index coordinates leave
+// the int32 range (or are NaN) lies in no voxel: it reads the background.
+template <typename Accessor>
+float SampleField(const Accessor& access, const vdb::FloatGrid& grid, const Eigen::Vector3d& point) {
+  const vdb::Vec3d x = grid.transform().worldToIndex(vdb::Vec3d(point.x(), point.y(), point.z()));
+  for (int a = 0; a < 3; ++a) {
+    if (!(std::abs(x[a]) < kMaxIndexCoordinate)) return grid.background();
+  }
+  return vdb::tools::BoxSampler::sample(access, x);
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------- public API
@@ -936,20 +964,15 @@ float UncertaintyField::At(const Eigen::Vector3d& point_in_world) const {
   if (!grid_) return 0.0f;
   // An unsafe (unregistered) accessor per call: no shared mutable state, so
   // concurrent queries need no lock.
-  const auto access = grid_->grid->getConstUnsafeAccessor();
-  const vdb::Vec3d x = grid_->grid->transform().worldToIndex(
-      vdb::Vec3d(point_in_world.x(), point_in_world.y(), point_in_world.z()));
-  return vdb::tools::BoxSampler::sample(access, x);
+  return SampleField(grid_->grid->getConstUnsafeAccessor(), *grid_->grid, point_in_world);
 }
 
 std::vector<float> UncertaintyField::At(const std::vector<Eigen::Vector3d>& points_in_world) const {
   std::vector<float> values(points_in_world.size(), 0.0f);
   if (!grid_) return values;
   const auto access = grid_->grid->getConstUnsafeAccessor();
-  const vdb::math::Transform& transform = grid_->grid->transform();
   for (std::size_t i = 0; i < points_in_world.size(); ++i) {
-    const Eigen::Vector3d& p = points_in_world[i];
-    values[i] = vdb::tools::BoxSampler::sample(access, transform.worldToIndex(vdb::Vec3d(p.x(), p.y(), p.z())));
+    values[i] = SampleField(access, *grid_->grid, points_in_world[i]);
   }
   return values;
 }

@@ -35,11 +35,11 @@ std::string HexPrefix(std::string_view bytes) {
 const char* SplatFormatName(SplatFormat format) {
   switch (format) {
     case SplatFormat::kInriaPly:
-      return "INRIA 3DGS PLY";
+      return "3dgs-ply";
     case SplatFormat::kCompressedPly:
-      return "PlayCanvas compressed PLY";
+      return "compressed-ply";
     case SplatFormat::kSpz:
-      return "Niantic SPZ";
+      return "spz";
   }
   return "unknown";
 }

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -21,11 +22,14 @@ using render_internal::DepthSortedGaussians;
 using render_internal::kTilePixels;
 using render_internal::kTileSize;
 using render_internal::TileLists;
+using render_internal::ViewLists;
 
 // Features composited per pixel, sum_i w_i f_i (+ T_final * background):
 // colour, the depth sum sum(w z) and the weight sum sum(w) (f = 1), whose
-// derivative is also that of alpha = 1 - T_final.
+// derivative is also that of alpha = 1 - T_final. The first four need the
+// composite of what lies behind; the last has it in closed form.
 enum Feature : int { kFeatureRed, kFeatureGreen, kFeatureBlue, kFeatureDepth, kFeatureOne, kNumFeatures };
+inline constexpr int kNumBehindFeatures = kFeatureOne;
 
 // The per-Gaussian derivatives of alpha the sweep hands to the policies:
 // h = d alpha / d(mean x, mean y, conic a, b, c, opacity).
@@ -78,11 +82,12 @@ const Int16 kLaneOffsets = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15
 template <int kNumInputs>
 struct alignas(64) TileState {
   float transmittance[kTilePixels];
-  float behind[kNumFeatures][kTilePixels];  // S_f: composite of the Gaussians behind (and the background)
-  int32_t end[kTilePixels];                 // 1 + list position of the last Gaussian blended; 0: none
-  float weight_sum[kTilePixels];            // sum(w), as the forward sums it
-  float depth_sum[kTilePixels];             // sum(w z)
-  float input[kNumInputs > 0 ? kNumInputs : 1][kTilePixels];
+  float final_transmittance[kTilePixels];
+  float behind[kNumBehindFeatures][kTilePixels];  // S_f: composite of the Gaussians behind (and the background)
+  int32_t end[kTilePixels];                       // 1 + list position of the last Gaussian blended; 0: none
+  float weight_sum[kTilePixels];                  // sum(w), as the forward sums it
+  float depth_sum[kTilePixels];                   // sum(w z)
+  float input[kNumInputs][kTilePixels];
 };
 
 struct TileJob {
@@ -154,7 +159,7 @@ void ReplayForward(const TileJob& job, const TileBounds& b, TileState<kNumInputs
 // where it was not blended.
 struct RowContribution {
   Float16 slope[kNumAlphaSlopes];  // h = d alpha / d(mean x, mean y, conic a, b, c, opacity)
-  Float16 d_alpha[kNumFeatures];   // d composite_f / d alpha = T (f - S_f)
+  Float16 d_alpha[kNumFeatures];   // d composite_f / d alpha = T (f - S_f); T_final / (1 - alpha) for f = 1
   Float16 weight;                  // w = alpha T = d composite_f / d f
 };
 
@@ -183,12 +188,14 @@ bool UndoRow(const BlendGaussian& g, int32_t position, const TileBounds& b, int 
   const Float16 t = blended ? t_after / one_minus : t_after;
   Store(s.transmittance + lane0, t);
   out.weight = blended ? alpha * t : zero;
-  const float features[kNumFeatures] = {g.rgb[0], g.rgb[1], g.rgb[2], g.depth, 1.0f};
-  for (int f = 0; f < kNumFeatures; ++f) {
+  const float features[kNumBehindFeatures] = {g.rgb[0], g.rgb[1], g.rgb[2], g.depth};
+  for (int f = 0; f < kNumBehindFeatures; ++f) {
     const Float16 behind = Load(s.behind[f] + lane0);
     out.d_alpha[f] = blended ? t * (features[f] - behind) : zero;
     Store(s.behind[f] + lane0, blended ? alpha * features[f] + one_minus * behind : behind);
   }
+  // sum(w) = 1 - T_final = 1 - prod (1 - alpha_j): no cancellation this way.
+  out.d_alpha[kFeatureOne] = blended ? Load(s.final_transmittance + lane0) / one_minus : zero;
   // power = -(a dx^2 + c dy^2) / 2 - b dx dy and d alpha / d power = alpha.
   const Float16 d_power_dx = 0.0f - (g.conic_a * dx + g.conic_b * dy);
   const Float16 d_power_dy = 0.0f - (g.conic_b * dx + g.conic_c * dy);
@@ -207,7 +214,8 @@ void SweepTile(const TileJob& job, const Policy& policy, int t, float* slot_sums
   TileState<Policy::kNumInputs> s;
   ReplayForward(job, b, s);
   const Float16 zero{};
-  for (int f = 0; f < kNumFeatures; ++f) {
+  std::copy(std::begin(s.transmittance), std::end(s.transmittance), std::begin(s.final_transmittance));
+  for (int f = 0; f < kNumBehindFeatures; ++f) {
     const float initial = f < 3 ? job.options->background[f] : 0.0f;
     std::fill(std::begin(s.behind[f]), std::end(s.behind[f]), initial);
   }
@@ -234,44 +242,36 @@ void SweepTile(const TileJob& job, const Policy& policy, int t, float* slot_sums
   }
 }
 
-struct ViewSetup {
-  ProjectionCamera camera;
-  DepthSortedGaussians sorted;
-  TileLists lists;
+// Per (tile, Gaussian) slot: the policy's sums over the tile's pixels, valid
+// where touched (the Gaussian was blended into some pixel of the tile); the
+// other slots are never read.
+struct SlotSums {
+  std::vector<float> sums;
+  std::vector<uint8_t> touched;
 };
 
-ViewSetup SetUpView(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
-                    const RenderOptions& options) {
-  ViewSetup view;
-  view.camera = MakeProjectionCamera(camera, cam_from_world, options.near_plane);
-  view.sorted = render_internal::ProjectAndSort(cloud, view.camera, options);
-  view.lists = render_internal::BinIntoTiles(view.sorted.gaussians, camera.width, camera.height);
-  return view;
-}
-
-// Runs the policy over every tile; slot sums are then per (tile, Gaussian).
 template <class Policy>
-void SweepAllTiles(const ViewSetup& view, const RenderOptions& options, const Policy& policy, int width, int height,
-                   std::vector<float>* slot_sums, std::vector<uint8_t>* slot_touched) {
+void SweepAllTiles(const ViewLists& view, const RenderOptions& options, const Policy& policy, int width, int height,
+                   SlotSums* slots) {
   const std::size_t num_slots = view.lists.entries.size();
-  slot_sums->assign(num_slots * Policy::kNumSums, 0.0f);
-  slot_touched->assign(num_slots, 0);
+  // Only grows: the touched slots are all written before they are read.
+  if (slots->sums.size() < num_slots * Policy::kNumSums) slots->sums.resize(num_slots * Policy::kNumSums);
+  slots->touched.assign(num_slots, 0);
   const TileJob job{&view.sorted, &view.lists, &options, width, height};
   tbb::parallel_for(0, view.lists.tiles_x * view.lists.tiles_y,
-                    [&](int t) { SweepTile(job, policy, t, slot_sums->data(), slot_touched->data()); });
+                    [&](int t) { SweepTile(job, policy, t, slots->sums.data(), slots->touched.data()); });
 }
 
-// Sums sorted Gaussian s's slots in tile order; false when it was blended nowhere.
+// Sums sorted Gaussian s's touched slots in tile order; false when it was blended nowhere.
 template <int kNumSums>
-bool ReduceSlots(const TileLists& lists, std::size_t s, const std::vector<float>& slot_sums,
-                 const std::vector<uint8_t>& slot_touched, double* total) {
+bool ReduceSlots(const TileLists& lists, std::size_t s, const SlotSums& slots, double* total) {
   std::fill(total, total + kNumSums, 0.0);
   bool any = false;
   for (std::size_t k = lists.slot_offsets[s]; k < lists.slot_offsets[s + 1]; ++k) {
     const std::size_t slot = lists.slots[k];
-    if (!slot_touched[slot]) continue;
+    if (!slots.touched[slot]) continue;
     any = true;
-    for (int j = 0; j < kNumSums; ++j) total[j] += slot_sums[slot * kNumSums + j];
+    for (int j = 0; j < kNumSums; ++j) total[j] += slots.sums[slot * kNumSums + j];
   }
   return any;
 }
@@ -397,20 +397,31 @@ auto InArena(int num_threads, Fn&& fn) {
   return arena.execute(fn);
 }
 
-// ---- Public entry points' bodies --------------------------------------------
+}  // namespace
 
-RenderBackwardResult Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
-                              const RenderOptions& options, const RenderOutputGradients& gradients) {
-  const ViewSetup view = SetUpView(cloud, camera, cam_from_world, options);
-  const GradientPolicy policy{&gradients, camera.width};
-  std::vector<float> slot_sums;
-  std::vector<uint8_t> slot_touched;
-  SweepAllTiles(view, options, policy, camera.width, camera.height, &slot_sums, &slot_touched);
+// ---- BackwardRenderer ----------------------------------------------------------
+
+struct BackwardRenderer::Workspace {
+  ViewLists view;
+  SlotSums slots;
+  std::vector<Eigen::Matrix<double, kPoseDimension, 1>> pose_parts;
+
+  void Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                const RenderOptions& options, const RenderOutputGradients& gradients, RenderBackwardResult* result);
+  template <bool kRgb, bool kDepth>
+  void Information(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                   const RenderOptions& options, const InformationVisitor& visit);
+};
+
+void BackwardRenderer::Workspace::Backward(const GaussianCloud& cloud, const PinholeCamera& camera,
+                                           const Rigid3d& cam_from_world, const RenderOptions& options,
+                                           const RenderOutputGradients& gradients, RenderBackwardResult* result) {
+  render_internal::BuildViewLists(cloud, camera, cam_from_world, options, &view);
+  SweepAllTiles(view, options, GradientPolicy{&gradients, camera.width}, camera.width, camera.height, &slots);
 
   const std::size_t n = cloud.size();
   const int k = cloud.num_sh_coefficients();
-  RenderBackwardResult result;
-  GaussianGradients& out = result.gaussians;
+  GaussianGradients& out = result->gaussians;
   out.means.assign(3 * n, 0.0f);
   out.log_scales.assign(3 * n, 0.0f);
   out.rotations.assign(4 * n, 0.0f);
@@ -418,13 +429,12 @@ RenderBackwardResult Backward(const GaussianCloud& cloud, const PinholeCamera& c
   out.sh.assign(3 * static_cast<std::size_t>(k) * n, 0.0f);
 
   const std::size_t num_sorted = view.sorted.gaussians.size();
-  std::vector<Eigen::Matrix<double, kPoseDimension, 1>> pose_parts(num_sorted,
-                                                                   Eigen::Matrix<double, kPoseDimension, 1>::Zero());
+  pose_parts.assign(num_sorted, Eigen::Matrix<double, kPoseDimension, 1>::Zero());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, num_sorted, 256), [&](const auto& range) {
     ViewJacobian jac;
     for (std::size_t s = range.begin(); s != range.end(); ++s) {
       Eigen::Matrix<double, kNumViewQuantities, 1> d_view;
-      if (!ReduceSlots<kNumViewQuantities>(view.lists, s, slot_sums, slot_touched, d_view.data())) continue;
+      if (!ReduceSlots<kNumViewQuantities>(view.lists, s, slots, d_view.data())) continue;
       const std::size_t i = view.sorted.source_index[s];
       ComputeViewJacobian(cloud, i, view.camera, options, /*with_pose=*/true, &jac);
       const Eigen::Matrix<double, kNumBaseParameters, 1> d_base = jac.base.transpose().lazyProduct(d_view);
@@ -443,64 +453,68 @@ RenderBackwardResult Backward(const GaussianCloud& cloud, const PinholeCamera& c
       pose_parts[s] = jac.pose.transpose().lazyProduct(d_view);
     }
   });
-  for (const auto& part : pose_parts) result.cam_from_world += part;  // fixed order: deterministic
-  return result;
+  result->cam_from_world.setZero();
+  for (const auto& part : pose_parts) result->cam_from_world += part;  // fixed order: deterministic
 }
 
 template <bool kRgb, bool kDepth>
-ViewInformation Information(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
-                            const RenderOptions& options) {
+void BackwardRenderer::Workspace::Information(const GaussianCloud& cloud, const PinholeCamera& camera,
+                                              const Rigid3d& cam_from_world, const RenderOptions& options,
+                                              const InformationVisitor& visit) {
   using Policy = InformationPolicy<kRgb, kDepth>;
-  const ViewSetup view = SetUpView(cloud, camera, cam_from_world, options);
-  std::vector<float> slot_sums;
-  std::vector<uint8_t> slot_touched;
-  SweepAllTiles(view, options, Policy{}, camera.width, camera.height, &slot_sums, &slot_touched);
-
-  const std::size_t num_sorted = view.sorted.gaussians.size();
-  std::vector<double> packed(num_sorted * kNumPackedInformation);
-  std::vector<uint8_t> blended(num_sorted, 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, num_sorted, 1024), [&](const auto& range) {
-    double total[Policy::kNumSums];
+  render_internal::BuildViewLists(cloud, camera, cam_from_world, options, &view);
+  SweepAllTiles(view, options, Policy{}, camera.width, camera.height, &slots);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, view.sorted.gaussians.size(), 512), [&](const auto& range) {
+    double total[Policy::kNumSums], packed[kNumPackedInformation];
     for (std::size_t s = range.begin(); s != range.end(); ++s) {
-      if (!ReduceSlots<Policy::kNumSums>(view.lists, s, slot_sums, slot_touched, total)) continue;
-      blended[s] = 1;
-      Policy::Unpack(total, &packed[s * kNumPackedInformation]);
+      if (!ReduceSlots<Policy::kNumSums>(view.lists, s, slots, total)) continue;
+      Policy::Unpack(total, packed);
+      visit(view.sorted.source_index[s], packed);
     }
   });
-  ViewInformation info;
-  for (std::size_t s = 0; s < num_sorted; ++s) {
-    if (!blended[s]) continue;
-    info.gaussian_index.push_back(view.sorted.source_index[s]);
-    info.packed.insert(info.packed.end(), packed.begin() + s * kNumPackedInformation,
-                       packed.begin() + (s + 1) * kNumPackedInformation);
-  }
-  return info;
 }
 
-}  // namespace
+BackwardRenderer::BackwardRenderer() : workspace_(std::make_unique<Workspace>()) {}
+BackwardRenderer::~BackwardRenderer() = default;
+BackwardRenderer::BackwardRenderer(BackwardRenderer&&) noexcept = default;
+BackwardRenderer& BackwardRenderer::operator=(BackwardRenderer&&) noexcept = default;
 
-RenderBackwardResult RenderBackward(const GaussianCloud& cloud, const PinholeCamera& camera,
-                                    const Rigid3d& cam_from_world, const RenderOptions& options,
-                                    const RenderOutputGradients& output_gradients) {
+void BackwardRenderer::Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                                const RenderOptions& options, const RenderOutputGradients& output_gradients,
+                                RenderBackwardResult* result) {
   CheckInputs(cloud, camera, options);
   const std::size_t pixels = static_cast<std::size_t>(camera.width) * camera.height;
   CheckGradientSize(output_gradients.rgb, 3 * pixels, "rgb");
   CheckGradientSize(output_gradients.alpha, pixels, "alpha");
   CheckGradientSize(output_gradients.depth, pixels, "depth");
-  return InArena(options.num_threads,
-                 [&] { return Backward(cloud, camera, cam_from_world, options, output_gradients); });
+  InArena(options.num_threads,
+          [&] { workspace_->Backward(cloud, camera, cam_from_world, options, output_gradients, result); });
 }
 
-ViewInformation ComputeViewInformation(const GaussianCloud& cloud, const PinholeCamera& camera,
-                                       const Rigid3d& cam_from_world, const RenderOptions& options,
-                                       const InformationChannels& channels) {
+void BackwardRenderer::VisitInformation(const GaussianCloud& cloud, const PinholeCamera& camera,
+                                        const Rigid3d& cam_from_world, const RenderOptions& options,
+                                        const InformationChannels& channels, const InformationVisitor& visit) {
   CheckInputs(cloud, camera, options);
-  return InArena(options.num_threads, [&] {
-    if (channels.rgb && channels.depth) return Information<true, true>(cloud, camera, cam_from_world, options);
-    if (channels.depth) return Information<false, true>(cloud, camera, cam_from_world, options);
-    if (channels.rgb) return Information<true, false>(cloud, camera, cam_from_world, options);
-    return ViewInformation{};
+  InArena(options.num_threads, [&] {
+    Workspace& w = *workspace_;
+    if (channels.rgb && channels.depth) w.Information<true, true>(cloud, camera, cam_from_world, options, visit);
+    else if (channels.depth) w.Information<false, true>(cloud, camera, cam_from_world, options, visit);
+    else if (channels.rgb) w.Information<true, false>(cloud, camera, cam_from_world, options, visit);
   });
+}
+
+RenderBackwardResult RenderBackward(const GaussianCloud& cloud, const PinholeCamera& camera,
+                                    const Rigid3d& cam_from_world, const RenderOptions& options,
+                                    const RenderOutputGradients& output_gradients) {
+  RenderBackwardResult result;
+  BackwardRenderer().Backward(cloud, camera, cam_from_world, options, output_gradients, &result);
+  return result;
+}
+
+void VisitViewInformation(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                          const RenderOptions& options, const InformationChannels& channels,
+                          const InformationVisitor& visit) {
+  BackwardRenderer().VisitInformation(cloud, camera, cam_from_world, options, channels, visit);
 }
 
 }  // namespace ugs

@@ -10,7 +10,9 @@
 #include <stdexcept>
 
 #include "ugs/formats/camera_set.h"
+#include "ugs/formats/map_file.h"
 #include "ugs/formats/splat_io.h"
+#include "ugs/render/uncertainty_render.h"
 
 namespace ugs {
 namespace {
@@ -68,15 +70,57 @@ std::vector<ExrChannel> RenderResultToExrChannels(const RenderResult& render) {
   return channels;
 }
 
-void WriteRenderResult(const std::string& path, const RenderResult& render) {
+void WriteRenderResult(const std::string& path, const RenderResult& render, const std::vector<float>* uncertainty) {
   switch (RenderFileKindFromPath(path)) {
     case RenderFileKind::kPng:
       WritePng(path, RenderResultToImage(render));
       break;
-    case RenderFileKind::kExr:
-      WriteExr(path, render.width, render.height, RenderResultToExrChannels(render));
+    case RenderFileKind::kExr: {
+      std::vector<ExrChannel> channels = RenderResultToExrChannels(render);
+      if (uncertainty) channels.push_back({"uncertainty", *uncertainty});
+      WriteExr(path, render.width, render.height, channels);
       break;
+    }
   }
+}
+
+namespace {
+
+// Turbo colour map (Mikhailov 2019), polynomial fit: t in [0, 1] -> RGB.
+void Turbo(float t, float* rgb) {
+  const double x = std::clamp(double(t), 0.0, 1.0);
+  const double r = 0.13572138 + x * (4.61539260 + x * (-42.66032258 + x * (132.13108234 + x * (-152.94239396 + x * 59.28637943))));
+  const double g = 0.09140261 + x * (2.19418839 + x * (4.84296658 + x * (-14.18503333 + x * (4.27729857 + x * 2.82956604))));
+  const double b = 0.10667330 + x * (12.64194608 + x * (-60.58204836 + x * (110.36276771 + x * (-89.90310912 + x * 27.34824973))));
+  rgb[0] = float(std::clamp(r, 0.0, 1.0));
+  rgb[1] = float(std::clamp(g, 0.0, 1.0));
+  rgb[2] = float(std::clamp(b, 0.0, 1.0));
+}
+
+float NthValue(std::vector<float> values, double q) {
+  const std::size_t k = static_cast<std::size_t>(q * (values.size() - 1));
+  std::nth_element(values.begin(), values.begin() + k, values.end());
+  return values[k];
+}
+
+}  // namespace
+
+Image UncertaintyColormap(const std::vector<float>& uncertainty, const RenderResult& render) {
+  Image image(render.width, render.height, 3);
+  std::vector<float> with_geometry;
+  for (std::size_t p = 0; p < uncertainty.size(); ++p)
+    if (render.n_contrib[p] > 0) with_geometry.push_back(uncertainty[p]);
+  if (with_geometry.empty()) return image;
+  const float lo = NthValue(with_geometry, 0.05), hi = NthValue(with_geometry, 0.95);
+  const float range = hi > lo ? hi - lo : 1.0f;
+  for (std::size_t p = 0; p < uncertainty.size(); ++p)
+    if (render.n_contrib[p] > 0) Turbo((uncertainty[p] - lo) / range, &image.data[3 * p]);
+  return image;
+}
+
+std::string ColormapPath(const std::string& output_path) {
+  const std::filesystem::path path(output_path);
+  return (path.parent_path() / (path.stem().string() + "_uncertainty.png")).string();
 }
 
 std::array<float, 3> ParseBackground(const std::string& text) {
@@ -115,6 +159,8 @@ std::string RenderCommandOptions::Validate() const {
     return out.str();
   }
   if (num_threads < 0) return "--threads must be >= 0 (is " + std::to_string(num_threads) + ").";
+  if (uncertainty_composite != "paper" && uncertainty_composite != "released")
+    return "--uncertainty must be paper or released (is " + uncertainty_composite + ").";
   return "";
 }
 
@@ -141,17 +187,44 @@ RenderCommandReport RunRenderCommand(const RenderCommandOptions& options) {
     camera = camera.WithoutDistortion();
   }
 
-  SplatFormat format = SplatFormat::kInriaPly;
-  const GaussianCloud cloud = ReadSplatFile(options.map_path, &format);
-  report.map_format = SplatFormatName(format);
+  GaussianCloud cloud;
+  std::vector<float> per_gaussian_uncertainty;
+  if (IsMapFile(options.map_path)) {
+    UncertaintyMap map = ReadMapFile(options.map_path);
+    cloud = std::move(map.gaussians);
+    per_gaussian_uncertainty = std::move(map.uncertainty);
+    report.map_format = "ugs-map";
+  } else {
+    if (options.colormap)
+      throw std::invalid_argument(options.map_path + ": --colormap needs a baked map (ugs-map bake); this is a splat file");
+    SplatFormat format = SplatFormat::kInriaPly;
+    cloud = ReadSplatFile(options.map_path, &format);
+    report.map_format = SplatFormatName(format);
+  }
   report.num_gaussians = cloud.size();
   report.sh_degree = cloud.sh_degree;
   report.width = camera.width;
   report.height = camera.height;
 
-  const RenderResult render =
-      Render(cloud, camera, camera_json.cam_from_world, ToRenderOptions(options), {}, &report.summary);
-  WriteRenderResult(options.output_path, render);
+  RenderResult render;
+  Renderer renderer;
+  if (per_gaussian_uncertainty.empty()) {
+    renderer.Render(cloud, camera, camera_json.cam_from_world, ToRenderOptions(options), {}, &render, &report.summary);
+    WriteRenderResult(options.output_path, render);
+    return report;
+  }
+  std::vector<float> uncertainty;
+  RenderWithUncertainty(renderer, cloud, per_gaussian_uncertainty, camera, camera_json.cam_from_world,
+                        ToRenderOptions(options), ParseUncertaintyComposite(options.uncertainty_composite), &render,
+                        &uncertainty, &report.summary);
+  // The depth-weighted composite served U; the file holds U itself.
+  render.num_extra = 0;
+  render.extra.clear();
+  WriteRenderResult(options.output_path, render, &uncertainty);
+  if (options.colormap) {
+    report.colormap_path = ColormapPath(options.output_path);
+    WritePng(report.colormap_path, UncertaintyColormap(uncertainty, render));
+  }
   return report;
 }
 
@@ -160,7 +233,9 @@ std::string DescribeRenderReport(const RenderCommandOptions& options, const Rend
   std::snprintf(line, sizeof(line), "rendered %dx%d from %zu Gaussians (%s, SH degree %d) in %.1f ms, %zu visible -> %s",
                 report.width, report.height, report.num_gaussians, report.map_format.c_str(), report.sh_degree,
                 report.summary.total_ms, report.summary.num_visible, options.output_path.c_str());
-  return line;
+  std::string text = line;
+  if (!report.colormap_path.empty()) text += " (uncertainty colour map -> " + report.colormap_path + ")";
+  return text;
 }
 
 }  // namespace ugs

@@ -41,9 +41,6 @@ int UsedShDegree(const GaussianCloud& cloud, const RenderOptions& options);
 void ForwardColour(const GaussianCloud& cloud, std::size_t i, const ProjectionCamera& camera, int sh_degree,
                    float rgb[3]);
 
-DepthSortedGaussians ProjectAndSort(const GaussianCloud& cloud, const ProjectionCamera& camera,
-                                    const RenderOptions& options);
-
 // Each tile's Gaussians in depth order, and the inverse: the slots (positions
 // in `entries`) of each sorted Gaussian, so that per-slot partial results can
 // be reduced per Gaussian in a fixed (tile) order.
@@ -55,6 +52,20 @@ struct TileLists {
   std::vector<std::size_t> slots;
 };
 
-TileLists BinIntoTiles(const std::vector<BlendGaussian>& gaussians, int width, int height);
+// One view's projected, depth-sorted, tile-binned Gaussians and the working
+// memory behind them, kept across views: fresh buffers would page-fault anew
+// for every view.
+struct ViewLists {
+  ProjectionCamera camera;
+  DepthSortedGaussians sorted;
+  TileLists lists;
+  std::vector<ProjectedGaussian> projected;  // per cloud Gaussian
+  std::vector<uint8_t> visible;
+  std::vector<uint64_t> keys;
+  std::vector<std::size_t> cursor;  // per tile
+};
+
+void BuildViewLists(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                    const RenderOptions& options, ViewLists* view);
 
 }  // namespace ugs::render_internal

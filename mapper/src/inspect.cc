@@ -6,6 +6,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "ugs/formats/map_file.h"
 #include "ugs/formats/splat_io.h"
 
 namespace ugs {
@@ -66,6 +67,60 @@ Json CloudSummary(const GaussianCloud& cloud) {
   return out;
 }
 
+// Counts of the uncertainty over decades: bin b holds values in
+// [10^(lo + b), 10^(lo + b + 1)), lo = floor(log10(min)); zeros are counted
+// apart. Baked variances span many decades, so linear bins would put almost
+// every Gaussian into the first.
+Json DecadeHistogram(const std::vector<float>& values) {
+  std::size_t zeros = 0;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (float v : values) {
+    if (v <= 0.0f) {
+      ++zeros;
+      continue;
+    }
+    lo = std::min(lo, std::floor(std::log10(double(v))));
+    hi = std::max(hi, std::floor(std::log10(double(v))));
+  }
+  Json edges = Json::array(), counts = Json::array();
+  if (lo <= hi) {
+    std::vector<std::size_t> bins(static_cast<std::size_t>(hi - lo) + 1, 0);
+    for (float v : values)
+      if (v > 0.0f) ++bins[static_cast<std::size_t>(std::floor(std::log10(double(v))) - lo)];
+    for (std::size_t b = 0; b <= bins.size(); ++b) edges.push_back(std::pow(10.0, lo + double(b)));
+    for (std::size_t count : bins) counts.push_back(count);
+  }
+  return Json{{"zeros", zeros}, {"edges", edges}, {"counts", counts}};
+}
+
+Json FloatDistribution(const std::vector<float>& values) {
+  return Distribution(std::vector<double>(values.begin(), values.end()));
+}
+
+std::string InspectMapFile(const std::string& path) {
+  UncertaintyField field;
+  const UncertaintyMap map = ReadMapFile(path, &field);
+  Json out = Json::object();
+  out["file"] = path;
+  out["format"] = "ugs-map";
+  const Json summary = CloudSummary(map.gaussians);
+  for (const auto& [key, value] : summary.items()) out[key] = value;
+  out["file_size_bytes"] = std::filesystem::file_size(path);
+  out["memory_bytes"] = map.gaussians.ByteSize() + (map.uncertainty.size() + map.information.size()) * sizeof(float);
+  out["format_version"] = kMapFormatVersion;
+  out["uncertainty"] = FloatDistribution(map.uncertainty);
+  out["uncertainty_histogram"] = DecadeHistogram(map.uncertainty);
+  out["information"] = FloatDistribution(map.information);
+  out["field"] = Json{{"voxel_size", field.voxel_size()}, {"active_voxels", field.active_voxels()},
+                      {"background", field.background()}};
+  const MapProvenance& p = map.provenance;
+  out["provenance"] = Json{{"source", p.source}, {"source_format", p.source_format}, {"num_views", p.num_views},
+                           {"cameras", p.cameras}, {"parameter_set", p.parameter_set}, {"output", p.output},
+                           {"lambda", p.lambda}, {"uncertainty_definition", p.uncertainty_definition},
+                           {"created_by", p.created_by}, {"created_at", p.created_at}};
+  return out.dump(2);
+}
+
 }  // namespace
 
 double Percentile(std::vector<double> values, double p) {
@@ -85,6 +140,7 @@ std::string InspectGaussianCloud(const GaussianCloud& cloud) {
 }
 
 std::string InspectSplatFile(const std::string& path) {
+  if (IsMapFile(path)) return InspectMapFile(path);
   SplatFormat format = SplatFormat::kInriaPly;
   const GaussianCloud cloud = ReadSplatFile(path, &format);
   Json out = Json::object();

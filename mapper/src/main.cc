@@ -7,6 +7,7 @@
 #include <iostream>
 #include <string>
 
+#include "ugs/mapper/bake.h"
 #include "ugs/mapper/image_compare.h"
 #include "ugs/mapper/inspect.h"
 #include "ugs/mapper/synth_scene.h"
@@ -76,8 +77,27 @@ int main(int argc, char** argv) {
   ugs::AddRenderCommandOptions(render, &render_options);
 
   std::string inspect_path;
-  CLI::App* inspect = app.add_subcommand("inspect", "Print a JSON summary of a splat file");
-  inspect->add_option("file", inspect_path, "Splat file: INRIA PLY, compressed PLY or .spz")->required();
+  CLI::App* inspect = app.add_subcommand("inspect", "Print a JSON summary of a splat file or baked map");
+  inspect->add_option("file", inspect_path, "Splat file (INRIA PLY, compressed PLY, .spz) or baked map (.vdb)")
+      ->required();
+
+  ugs::BakeOptions bake_options;
+  CLI::App* bake =
+      app.add_subcommand("bake", "Bake per-Gaussian Fisher uncertainty into a map file (docs/uncertainty.md)");
+  bake->add_option("--map", bake_options.map_path, "Splat file: INRIA PLY, compressed PLY or .spz")->required();
+  bake->add_option("--cameras", bake_options.cameras_path, "Training views: transforms.json or COLMAP model")
+      ->required();
+  bake->add_option("--out", bake_options.output_path, "Baked map file (.vdb)")->required();
+  bake->add_option("--params", bake_options.parameter_groups,
+                   "Parameter groups of the uncertainty: mean, log_scale, rotation, opacity, colour")
+      ->delimiter(',');
+  bake->add_option("--lambda", bake_options.lambda, "Damping: variance = 1 / (information + lambda)");
+  bake->add_option("--output", bake_options.output, "Likelihood on: rgb, depth or rgb+depth");
+  bake->add_option("--width", bake_options.width, "Fisher render width (cameras scaled; 0: their own)");
+  bake->add_option("--voxel-size", bake_options.voxel_size, "Uncertainty field voxel size (0: automatic)");
+  bake->add_option("--threads", bake_options.num_threads, "Threads (0: all cores)");
+  bake->add_option("--export-fisher", bake_options.fisher_csv_path,
+                   "Also write the Fisher diagonal as CSV (one row per Gaussian)");
 
   std::string compare_a, compare_b;
   CLI::App* compare = app.add_subcommand("compare", "Print the PSNR between two images of the same size");
@@ -96,6 +116,14 @@ int main(int argc, char** argv) {
   try {
     if (*synth) return RunSynth(synth_args);
     if (*render) return RunRender(render_options);
+    if (*bake) {
+      const ugs::BakeReport report = ugs::Bake(bake_options, [](int done, int total) {
+        if (done == total || done % 10 == 0) std::cerr << "\rugs-map bake: view " << done << "/" << total << std::flush;
+      });
+      std::cerr << "\n";
+      std::cout << ugs::DescribeBakeReport(bake_options, report) << std::endl;
+      return 0;
+    }
     if (*inspect) {
       std::cout << ugs::InspectSplatFile(inspect_path) << std::endl;
       return 0;

@@ -6,11 +6,11 @@
 #include <cmath>
 #include <cstring>
 #include <random>
-#include <string>
 
 #include "render/finite_difference.h"
 #include "render/random_scene.h"
 #include "ugs/render/rasterizer.h"
+#include "ugs/render/splat_math.h"
 
 namespace ugs {
 namespace {
@@ -23,21 +23,29 @@ using testing::RandomSceneOptions;
 using testing::TestCamera;
 using testing::TestPose;
 
-// A scalar loss L = sum of random weights times every rendered value (colour,
-// alpha, expected depth): smooth in the parameters wherever the forward's
-// discrete decisions hold, and it exercises every output's gradient at once.
-// Pixels can be masked out (weight 0), to drop those where a finite
-// difference crosses a discrete decision.
+// A scalar loss L = sum of weights times every rendered value (colour, alpha,
+// expected depth): smooth in the parameters wherever the forward's discrete
+// decisions hold, and it exercises every output's gradient at once. The
+// weights are a smooth field, mostly positive, with a ramp (so that a
+// Gaussian's growth or shift, or the camera's, adds up over the pixels
+// instead of cancelling, keeping the derivative well above the float noise
+// of a difference), plus random noise. Pixels can be masked out (weight 0),
+// to drop those where a difference crosses a discrete decision.
 struct RandomLoss {
   std::vector<float> rgb, alpha, depth;
 
   RandomLoss(const PinholeCamera& camera, uint64_t seed) {
     std::mt19937_64 rng(seed);
     std::normal_distribution<float> normal(0.f, 1.f);
-    const std::size_t pixels = static_cast<std::size_t>(camera.width) * camera.height;
-    for (std::size_t p = 0; p < 3 * pixels; ++p) rgb.push_back(normal(rng));
-    for (std::size_t p = 0; p < pixels; ++p) alpha.push_back(normal(rng));
-    for (std::size_t p = 0; p < pixels; ++p) depth.push_back(0.3f * normal(rng));
+    for (int y = 0; y < camera.height; ++y) {
+      for (int x = 0; x < camera.width; ++x) {
+        const float ramp = 1.5f * x / camera.width - 0.8f * y / camera.height;
+        for (int c = 0; c < 3; ++c)
+          rgb.push_back(1.f + ramp + 0.5f * std::sin(0.35f * x + 0.25f * y + 2.f * c) + 0.3f * normal(rng));
+        alpha.push_back(0.5f + 0.5f * std::cos(0.3f * x - 0.2f * y) + 0.3f * normal(rng));
+        depth.push_back(0.2f * std::sin(0.2f * x + 0.3f * y) + 0.1f * normal(rng));
+      }
+    }
   }
   RenderOutputGradients Gradients() const { return {rgb, alpha, depth}; }
   RandomLoss Masked(const std::vector<uint8_t>& keep) const {
@@ -49,9 +57,9 @@ struct RandomLoss {
     }
     return masked;
   }
-  // The loss's terms per pixel, and the pixels' structure.
-  FdSample Sample(const RenderResult& r, double applied_offset) const {
-    FdSample sample{std::vector<double>(alpha.size()), r.n_contrib, applied_offset};
+  // The loss's terms per pixel.
+  FdSample Sample(const RenderResult& r, std::vector<uint32_t> structure, double applied_offset) const {
+    FdSample sample{std::vector<double>(alpha.size()), std::move(structure), applied_offset};
     for (std::size_t p = 0; p < alpha.size(); ++p)
       sample.values[p] = double{rgb[3 * p]} * r.rgb[3 * p] + double{rgb[3 * p + 1]} * r.rgb[3 * p + 1] +
                          double{rgb[3 * p + 2]} * r.rgb[3 * p + 2] + double{alpha[p]} * r.alpha[p] +
@@ -67,24 +75,6 @@ std::vector<double> SumStable(const std::vector<double>& derivative, const std::
   return {sum};
 }
 
-struct ParameterKind {
-  const char* name;
-  std::vector<float> GaussianCloud::*values;
-  std::vector<float> GaussianGradients::*gradients;
-};
-const ParameterKind kKinds[] = {
-    {"mean", &GaussianCloud::means, &GaussianGradients::means},
-    {"log_scale", &GaussianCloud::log_scales, &GaussianGradients::log_scales},
-    {"rotation", &GaussianCloud::rotations, &GaussianGradients::rotations},
-    {"opacity_logit", &GaussianCloud::opacity_logits, &GaussianGradients::opacity_logits},
-    {"sh", &GaussianCloud::sh, &GaussianGradients::sh},
-};
-
-struct CheckStats {
-  int compared = 0, unstable = 0, negligible = 0, masked = 0;
-  double worst = 0;
-};
-
 struct Scene {
   GaussianCloud cloud;
   PinholeCamera camera;
@@ -92,75 +82,139 @@ struct Scene {
   RenderOptions options;
 };
 
+// The largest power of two <= x.
+double PowerOfTwoBelow(double x) { return std::ldexp(1.0, static_cast<int>(std::floor(std::log2(x)))); }
+
+// First steps tried (then halved as needed). For a mean, half the Gaussian's
+// effective size (its largest scale, or the 2D dilation's ~0.55 px
+// back-projected, whichever is larger): large enough to move the loss well
+// above float noise. The other parameters act on dimensionless quantities.
+double MeanStep(const Scene& scene, std::size_t i) {
+  const Eigen::Vector3d p(scene.cloud.means[3 * i], scene.cloud.means[3 * i + 1], scene.cloud.means[3 * i + 2]);
+  const double z = std::max((scene.pose * p).z(), 1e-3);
+  const float* s = &scene.cloud.log_scales[3 * i];
+  const double size = std::max(std::exp(double{std::max({s[0], s[1], s[2]})}), 0.55 * z / scene.camera.fx);
+  return PowerOfTwoBelow(size / 2);
+}
+
+struct ParameterKind {
+  const char* name;
+  std::vector<float> GaussianCloud::*values;
+  std::vector<float> GaussianGradients::*gradients;
+  double (*step)(const Scene&, std::size_t gaussian);
+};
+const ParameterKind kKinds[] = {
+    {"mean", &GaussianCloud::means, &GaussianGradients::means, MeanStep},
+    {"log_scale", &GaussianCloud::log_scales, &GaussianGradients::log_scales,
+     [](const Scene&, std::size_t) { return 1.0 / 8; }},
+    {"rotation", &GaussianCloud::rotations, &GaussianGradients::rotations,
+     [](const Scene& scene, std::size_t i) {
+       const float* q = &scene.cloud.rotations[4 * i];
+       return PowerOfTwoBelow(std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]) / 8);
+     }},
+    {"opacity_logit", &GaussianCloud::opacity_logits, &GaussianGradients::opacity_logits,
+     [](const Scene&, std::size_t) { return 1.0 / 4; }},
+    // Colour is linear in the coefficients (up to its clamp at 0).
+    {"sh", &GaussianCloud::sh, &GaussianGradients::sh, [](const Scene&, std::size_t) { return 1.0 / 2; }},
+};
+
+struct CheckStats {
+  int compared = 0, unstable = 0, negligible = 0;
+};
+
+// The kind's typical gradient magnitude: the 90th percentile of the nonzero
+// |gradient| (robust to the huge gradients of Gaussians at the near plane).
+double TypicalMagnitude(const std::vector<float>& gradient) {
+  std::vector<double> magnitudes;
+  for (float g : gradient)
+    if (g != 0.f) magnitudes.push_back(std::abs(g));
+  if (magnitudes.empty()) return 0.0;
+  std::sort(magnitudes.begin(), magnitudes.end());
+  return magnitudes[magnitudes.size() * 9 / 10];
+}
+
 // Checks every parameter of the given kind against central differences of
-// the loss. Pixels where a step flips a discrete decision are dropped from
-// both sides (the analytic side is recomputed with their weights zeroed). A
-// parameter is compared where its gradient is not negligible (above 1e-3 of
-// the largest of its kind: below that, float noise dominates the difference);
-// those whose difference is unstable between step sizes at every step are
-// counted and skipped, and must stay rare.
+// the loss (finite_difference.h). Pixels where a step flips a discrete
+// decision are dropped from both sides (the analytic side is recomputed with
+// their weights zeroed). Steps start large, where float noise is small
+// relative to the change of the loss, and are halved until the Richardson
+// extrapolations at two levels agree to 5e-4.
+//
+// A difference of float renders resolves a derivative only as well as the
+// renders' rounding allows: a Gaussian that changes a few pixels by a few
+// hundred ulps, or whose per-pixel changes cancel, is not resolved to 1e-3.
+// Such a gradient (estimated noise above 1/2000 of it) is negligible for this
+// test and only checked within the noise; the others must match to 1e-3
+// relative. Parameters whose difference agrees at no step are skipped and
+// counted; they must stay rare.
 CheckStats CheckKind(const ParameterKind& kind, const Scene& scene, const RandomLoss& loss,
                      const GaussianGradients& analytic) {
   const std::vector<float>& gradient = analytic.*kind.gradients;
-  float scale = 0.f;
-  for (float g : gradient) scale = std::max(scale, std::abs(g));
+  const double typical = TypicalMagnitude(gradient);
   CheckStats stats;
   GaussianCloud cloud = scene.cloud;
   std::vector<float>& values = cloud.*kind.values;
   const std::size_t per_gaussian = values.size() / cloud.size();
   testing::FdOptions fd_options;
-  fd_options.step = 1.0 / 256;
-  fd_options.absolute_floor = 1e-5 * scale;
-  fd_options.allow_unstable_pixels = true;
+  fd_options.max_halvings = 10;
+  fd_options.agreement = 5e-4;
+  fd_options.unstable_pixels = testing::UnstablePixels::kDrop;
   for (std::size_t j = 0; j < values.size(); ++j) {
+    fd_options.step = kind.step(scene, j / per_gaussian);
     const float original = values[j];
     const auto evaluate = [&](double offset) {
       values[j] = static_cast<float>(original + offset);
       const double applied = double{values[j]} - original;
       const RenderResult r = Render(cloud, scene.camera, scene.pose, scene.options);
+      FdSample sample = loss.Sample(
+          r, testing::DecisionStructure(r, cloud, scene.camera, scene.pose, scene.options, {j / per_gaussian}),
+          applied);
       values[j] = original;
-      return loss.Sample(r, applied);
+      return sample;
     };
     const FdResult fd = CentralDifference(evaluate, SumStable, fd_options);
+    const double noise = testing::Norm(fd.noise);
     if (!fd.valid) {
-      ++stats.unstable;
+      if (std::abs(gradient[j]) > 1000 * noise) ++stats.unstable;
       continue;
     }
     double a = gradient[j];
     if (std::find(fd.stable.begin(), fd.stable.end(), 0) != fd.stable.end()) {
-      ++stats.masked;
       const RandomLoss masked = loss.Masked(fd.stable);
       a = (RenderBackward(scene.cloud, scene.camera, scene.pose, scene.options, masked.Gradients()).gaussians.*
            kind.gradients)[j];
     }
     const double f = fd.checked[0];
-    if (std::max(std::abs(a), std::abs(f)) <= 1e-3 * scale) {
+    if (std::abs(f) <= 1000 * noise) {
       ++stats.negligible;
-      EXPECT_NEAR(a, f, 1e-3 * scale) << kind.name << " " << j;
+      EXPECT_NEAR(a, f, 10 * noise + 1e-4 * typical) << kind.name << "[" << j << "] (Gaussian " << j / per_gaussian << ")";
       continue;
     }
     ++stats.compared;
     const double relative = std::abs(a - f) / std::max(std::abs(a), std::abs(f));
-    stats.worst = std::max(stats.worst, relative);
-    EXPECT_LE(relative, 1e-3) << kind.name << "[" << j << "] (Gaussian " << j / per_gaussian
-                              << "): analytic " << a << ", finite difference " << f << ", step " << fd.step;
+    EXPECT_LE(relative, 1e-3) << kind.name << "[" << j << "] (Gaussian " << j / per_gaussian << "): analytic " << a
+                              << ", finite difference " << f << ", step " << fd.step << ", noise " << noise;
   }
   return stats;
 }
 
-class BackwardVsFiniteDifferences : public ::testing::TestWithParam<int> {};
+// (SH degree, scale offset added to every log-scale).
+class BackwardVsFiniteDifferences : public ::testing::TestWithParam<std::tuple<int, float>> {};
 
 // Random scenes (random_scene.h): Gaussians from sub-pixel to larger than a
 // tile, straddling tiles and the image border, nearly transparent (o ~ 0.007)
 // to capped (o > 0.99), a few hugging the near plane (their tx/tz clamp is
-// active), every parameter kind, SH degree 0..3, non-black background.
+// active), every parameter kind, SH degree 0..3, non-black background; and
+// the same scenes with Gaussians 4.5x larger, whose shape parameters the
+// differences resolve better.
 TEST_P(BackwardVsFiniteDifferences, EveryParameterKind) {
-  const int sh_degree = GetParam();
+  const auto [sh_degree, log_scale_offset] = GetParam();
   RandomSceneOptions scene_options;
   scene_options.num_gaussians = 60;
   scene_options.sh_degree = sh_degree;
   scene_options.seed = 100 + sh_degree;
   Scene scene{RandomScene(scene_options), TestCamera(45, 34), TestPose(), {}};
+  for (float& s : scene.cloud.log_scales) s += log_scale_offset;
   scene.options.background[0] = 0.3f;
   scene.options.background[2] = 0.8f;
   const RandomLoss loss(scene.camera, 7 + sh_degree);
@@ -168,14 +222,13 @@ TEST_P(BackwardVsFiniteDifferences, EveryParameterKind) {
       RenderBackward(scene.cloud, scene.camera, scene.pose, scene.options, loss.Gradients());
   for (const ParameterKind& kind : kKinds) {
     const CheckStats stats = CheckKind(kind, scene, loss, analytic.gaussians);
-    std::printf("sh %d %-14s compared %4d unstable %3d negligible %4d masked %4d worst %.2e\n", sh_degree, kind.name,
-                stats.compared, stats.unstable, stats.negligible, stats.masked, stats.worst);
-    EXPECT_GT(stats.compared, 0) << kind.name;
-    EXPECT_LE(stats.unstable, std::max(2, stats.compared / 10)) << kind.name;
+    EXPECT_GE(stats.compared, 3) << kind.name;
+    EXPECT_LE(stats.unstable, std::max(2, stats.compared / 20)) << kind.name;
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(ShDegrees, BackwardVsFiniteDifferences, ::testing::Values(0, 1, 2, 3));
+INSTANTIATE_TEST_SUITE_P(ShDegreesAndSizes, BackwardVsFiniteDifferences,
+                         ::testing::Combine(::testing::Values(0, 1, 2, 3), ::testing::Values(0.0f, 1.5f)));
 
 Rigid3d Perturbed(const Rigid3d& pose, int component, double offset) {
   Eigen::Matrix<double, 6, 1> delta = Eigen::Matrix<double, 6, 1>::Zero();
@@ -186,35 +239,196 @@ Rigid3d Perturbed(const Rigid3d& pose, int component, double offset) {
   return Rigid3d(q, delta.tail<3>()) * pose;
 }
 
+// A moving camera moves every Gaussian at once, so every pixel's float
+// rounding changes: the loss's noise is that of the whole image, and the
+// scene is kept to a few Gaussians of a few pixels to tens of pixels, away
+// from the near plane. Components the difference cannot resolve to 1e-3
+// (estimated noise above 1/1000 of the value) are checked within the noise;
+// the rigid-motion test below checks every component exactly.
+GaussianCloud PoseScene(int sh_degree, uint64_t seed) {
+  RandomSceneOptions scene_options;
+  scene_options.num_gaussians = 40;
+  scene_options.sh_degree = sh_degree;
+  scene_options.seed = seed;
+  const GaussianCloud random = RandomScene(scene_options);
+  GaussianCloud cloud;
+  cloud.sh_degree = sh_degree;
+  const int k = cloud.num_sh_coefficients();
+  for (std::size_t i = 0; i < random.size(); ++i) {
+    const Eigen::Vector3d p(random.means[3 * i], random.means[3 * i + 1], random.means[3 * i + 2]);
+    if ((TestPose() * p).z() < 0.3) continue;
+    cloud.means.insert(cloud.means.end(), &random.means[3 * i], &random.means[3 * i + 3]);
+    for (int c = 0; c < 3; ++c) cloud.log_scales.push_back(random.log_scales[3 * i + c] + 1.0f);
+    cloud.rotations.insert(cloud.rotations.end(), &random.rotations[4 * i], &random.rotations[4 * i + 4]);
+    cloud.opacity_logits.push_back(std::clamp(random.opacity_logits[i], -1.5f, 2.0f));
+    cloud.sh.insert(cloud.sh.end(), &random.sh[i * k * 3], &random.sh[(i + 1) * k * 3]);
+  }
+  return cloud;
+}
+
 TEST(RasterizerBackward, PoseGradientMatchesFiniteDifferences) {
+  int resolved = 0;
   for (int sh_degree : {0, 3}) {
-    RandomSceneOptions scene_options;
-    scene_options.num_gaussians = 60;
-    scene_options.sh_degree = sh_degree;
-    scene_options.seed = 200 + sh_degree;
-    Scene scene{RandomScene(scene_options), TestCamera(45, 34), TestPose(), {}};
+    Scene scene{PoseScene(sh_degree, 200 + sh_degree), TestCamera(45, 34), TestPose(), {}};
     scene.options.background[1] = 0.5f;
     const RandomLoss loss(scene.camera, 11 + sh_degree);
-    const RenderBackwardResult analytic =
-        RenderBackward(scene.cloud, scene.camera, scene.pose, scene.options, loss.Gradients());
     testing::FdOptions fd_options;
-    fd_options.step = 1.0 / 1024;
-    fd_options.allow_unstable_pixels = true;
+    fd_options.step = 1.0 / 64;
+    fd_options.max_halvings = 10;
+    fd_options.agreement = 5e-4;
+    fd_options.unstable_pixels = testing::UnstablePixels::kDrop;
     for (int k = 0; k < 6; ++k) {
       const auto evaluate = [&](double offset) {
-        return loss.Sample(Render(scene.cloud, scene.camera, Perturbed(scene.pose, k, offset), scene.options), offset);
+        const Rigid3d pose = Perturbed(scene.pose, k, offset);
+        const RenderResult r = Render(scene.cloud, scene.camera, pose, scene.options);
+        return loss.Sample(r, testing::DecisionStructure(r, scene.cloud, scene.camera, pose, scene.options), offset);
       };
       const FdResult fd = CentralDifference(evaluate, SumStable, fd_options);
-      ASSERT_TRUE(fd.valid) << "component " << k;
+      if (!fd.valid) continue;
       const RandomLoss masked = loss.Masked(fd.stable);
       const double a =
           RenderBackward(scene.cloud, scene.camera, scene.pose, scene.options, masked.Gradients()).cam_from_world[k];
-      const int dropped = static_cast<int>(std::count(fd.stable.begin(), fd.stable.end(), 0));
-      std::printf("pose sh %d k %d step %g dropped %d analytic %.8g (full %.8g) fd %.8g\n", sh_degree, k, fd.step,
-                  dropped, a, analytic.cam_from_world[k], fd.checked[0]);
-      EXPECT_NEAR(a, fd.checked[0], 1e-3 * std::abs(fd.checked[0])) << "component " << k;
+      const double f = fd.checked[0], noise = testing::Norm(fd.noise);
+      resolved += std::abs(f) > 1000 * noise;
+      EXPECT_NEAR(a, f, std::max(1e-3 * std::abs(f), 10 * noise)) << "SH " << sh_degree << ", component " << k;
     }
   }
+  EXPECT_GE(resolved, 9);
+}
+
+// Moving the camera by Exp(delta) renders what moving every Gaussian by
+// A = cam^-1 Exp(delta) cam renders, with the same discrete decisions: to
+// first order each mean moves by R^T (omega x p_cam + v) and each rotation
+// by the quaternion (1, R^T omega / 2) on the left. So the pose gradient
+// is the Gaussians' mean and rotation gradients contracted with that motion,
+// exactly. The view direction of the SH moves with the camera centre alike
+// for v; for omega the camera's motion also turns the SH frame, so omega is
+// compared at SH degree 0.
+TEST(RasterizerBackward, PoseGradientEqualsTheSceneMovingTheOtherWay) {
+  for (int sh_degree : {0, 2}) {
+    RandomSceneOptions scene_options;
+    scene_options.sh_degree = sh_degree;
+    scene_options.seed = 300 + sh_degree;
+    scene_options.near_plane = 0.3;  // the closest Gaussians at 0.15..0.45, not dominating the sums
+    const GaussianCloud cloud = RandomScene(scene_options);
+    const PinholeCamera camera = TestCamera();
+    const Rigid3d pose = TestPose();
+    const RandomLoss loss(camera, 5);
+    const RenderBackwardResult analytic = RenderBackward(cloud, camera, pose, {}, loss.Gradients());
+    const Eigen::Matrix3d r = pose.rotation.toRotationMatrix();
+    Eigen::Vector3d omega = Eigen::Vector3d::Zero(), v = Eigen::Vector3d::Zero();
+    double magnitude = 0;  // sum of the terms' sizes, for the tolerance
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      const Eigen::Vector3d p(cloud.means[3 * i], cloud.means[3 * i + 1], cloud.means[3 * i + 2]);
+      const Eigen::Vector3d d_mean = r * Eigen::Vector3d(analytic.gaussians.means[3 * i],
+                                                         analytic.gaussians.means[3 * i + 1],
+                                                         analytic.gaussians.means[3 * i + 2]);
+      const float* q = &cloud.rotations[4 * i];
+      const float* dq = &analytic.gaussians.rotations[4 * i];
+      const Eigen::Vector3d q_v(q[1], q[2], q[3]), dq_v(dq[1], dq[2], dq[3]);
+      // dL = dq . ((0, w) (x) q) / 2 = w . (q_w dq_v - dq_w q_v + q_v x dq_v) / 2, with w = R^T omega.
+      const Eigen::Vector3d d_rotation = 0.5 * r * (double{q[0]} * dq_v - double{dq[0]} * q_v + q_v.cross(dq_v));
+      v += d_mean;
+      omega += (pose * p).cross(d_mean) + d_rotation;
+      magnitude += d_mean.norm() * (1 + (pose * p).norm()) + d_rotation.norm();
+    }
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(analytic.cam_from_world[3 + k], v[k], 1e-5 * std::abs(v[k]) + 1e-6 * magnitude)
+          << "SH " << sh_degree << ", v " << k;
+      if (sh_degree == 0) {
+        EXPECT_NEAR(analytic.cam_from_world[k], omega[k], 1e-5 * std::abs(omega[k]) + 1e-6 * magnitude)
+            << "omega " << k;
+      }
+    }
+  }
+}
+
+// One opaque Gaussian: where o exp(power) > 0.99 alpha is the constant 0.99,
+// so a loss on those pixels' alpha has no gradient to opacity, size or
+// position; on the pixels below the cap it has.
+TEST(RasterizerBackward, CappedAlphaHasNoGradient) {
+  GaussianCloud cloud;
+  cloud.resize(1);
+  cloud.means = {0.f, 0.f, 2.f};
+  cloud.log_scales.assign(3, std::log(0.5f));  // sigma ~ 7 px
+  cloud.rotations = {1.f, 0.f, 0.f, 0.f};
+  cloud.opacity_logits[0] = 8.f;  // o = 0.99966: capped within ~1 px of the centre
+  PinholeCamera camera = TestCamera(48, 48);
+  camera.cx = camera.cy = 23.5;
+  const RenderResult render = Render(cloud, camera, Rigid3d());
+  std::vector<float> capped(render.alpha.size()), uncapped(render.alpha.size());
+  int num_capped = 0;
+  for (std::size_t p = 0; p < render.alpha.size(); ++p) {
+    // alpha = 1 - (1 - 0.99) in float; the band just below the cap is left out.
+    if (render.alpha[p] > kMaxAlpha - 1e-6f) {
+      capped[p] = 1.f;
+      ++num_capped;
+    } else if (render.alpha[p] < 0.98f) {
+      uncapped[p] = 1.f;
+    }
+  }
+  ASSERT_GT(num_capped, 4);
+  const RenderBackwardResult on_capped = RenderBackward(cloud, camera, Rigid3d(), {}, {{}, capped, {}});
+  EXPECT_EQ(on_capped.gaussians.opacity_logits[0], 0.f);
+  for (float g : on_capped.gaussians.log_scales) EXPECT_EQ(g, 0.f);
+  for (float g : on_capped.gaussians.means) EXPECT_EQ(g, 0.f);
+  const RenderBackwardResult on_uncapped = RenderBackward(cloud, camera, Rigid3d(), {}, {{}, uncapped, {}});
+  EXPECT_GT(on_uncapped.gaussians.opacity_logits[0], 0.f);
+  EXPECT_GT(on_uncapped.gaussians.log_scales[0], 0.f);
+}
+
+TEST(RasterizerBackward, IdenticalBytesForOneAndTwoThreads) {
+  RandomSceneOptions scene_options;
+  scene_options.num_gaussians = 20000;
+  scene_options.sh_degree = 2;
+  const GaussianCloud cloud = RandomScene(scene_options);
+  const PinholeCamera camera = TestCamera(320, 240);
+  const RandomLoss loss(camera, 3);
+  RenderOptions options;
+  options.num_threads = 1;
+  const RenderBackwardResult one = RenderBackward(cloud, camera, TestPose(), options, loss.Gradients());
+  options.num_threads = 2;
+  const RenderBackwardResult two = RenderBackward(cloud, camera, TestPose(), options, loss.Gradients());
+  const auto same_bytes = [](const std::vector<float>& a, const std::vector<float>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+  };
+  EXPECT_TRUE(same_bytes(one.gaussians.means, two.gaussians.means));
+  EXPECT_TRUE(same_bytes(one.gaussians.log_scales, two.gaussians.log_scales));
+  EXPECT_TRUE(same_bytes(one.gaussians.rotations, two.gaussians.rotations));
+  EXPECT_TRUE(same_bytes(one.gaussians.opacity_logits, two.gaussians.opacity_logits));
+  EXPECT_TRUE(same_bytes(one.gaussians.sh, two.gaussians.sh));
+  EXPECT_EQ(std::memcmp(one.cam_from_world.data(), two.cam_from_world.data(), sizeof(double) * 6), 0);
+}
+
+TEST(RasterizerBackward, EmptyGradientsMeanZero) {
+  const GaussianCloud cloud = RandomScene({});
+  const PinholeCamera camera = TestCamera();
+  const std::size_t pixels = static_cast<std::size_t>(camera.width) * camera.height;
+  const std::vector<float> zeros(3 * pixels, 0.f), ones(pixels, 1.f);
+  const RenderBackwardResult empty = RenderBackward(cloud, camera, TestPose(), {}, {{}, ones, {}});
+  const RenderBackwardResult explicit_zeros =
+      RenderBackward(cloud, camera, TestPose(), {}, {zeros, ones, std::span(zeros).first(pixels)});
+  EXPECT_EQ(empty.gaussians.means, explicit_zeros.gaussians.means);
+  EXPECT_EQ(empty.gaussians.sh, explicit_zeros.gaussians.sh);
+  EXPECT_EQ(empty.cam_from_world, explicit_zeros.cam_from_world);
+  const RenderBackwardResult none = RenderBackward(cloud, camera, TestPose(), {}, {});
+  for (float g : none.gaussians.means) ASSERT_EQ(g, 0.f);
+  EXPECT_TRUE(none.cam_from_world.isZero());
+}
+
+TEST(RasterizerBackward, RejectsInvalidInput) {
+  const GaussianCloud cloud = RandomScene({});
+  const PinholeCamera camera = TestCamera();
+  const std::vector<float> short_buffer(10, 0.f);
+  EXPECT_THROW(RenderBackward(cloud, camera, TestPose(), {}, {short_buffer, {}, {}}), std::invalid_argument);
+  EXPECT_THROW(RenderBackward(cloud, camera, TestPose(), {}, {{}, short_buffer, {}}), std::invalid_argument);
+  EXPECT_THROW(RenderBackward(cloud, camera, TestPose(), {}, {{}, {}, short_buffer}), std::invalid_argument);
+  RenderOptions options;
+  options.sh_degree = 9;
+  EXPECT_THROW(RenderBackward(cloud, camera, TestPose(), options, {}), std::invalid_argument);
+  GaussianCloud broken = cloud;
+  broken.rotations.pop_back();
+  EXPECT_THROW(RenderBackward(broken, camera, TestPose(), {}, {}), std::invalid_argument);
 }
 
 }  // namespace

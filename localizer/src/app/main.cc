@@ -11,7 +11,7 @@
 namespace {
 
 // Keep in step with project(... VERSION) in the top CMakeLists.txt.
-constexpr const char* kVersion = "0.1.0";
+constexpr const char* kVersion = UGS_VERSION;
 
 std::string OneLine(std::string text) {
   for (char& c : text)

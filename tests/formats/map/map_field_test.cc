@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
@@ -136,6 +137,16 @@ TEST(UncertaintyFieldTest, ConcurrentQueriesAgreeWithSerialOnes) {
   }
   for (std::thread& thread : threads) thread.join();
   for (const std::vector<float>& result : results) EXPECT_EQ(result, serial);
+}
+
+TEST(UncertaintyFieldTest, NonFiniteAndFarAwayPointsReadTheBackground) {
+  const UncertaintyField field = UncertaintyField::Build(test::RandomMap(100, 0, 2));
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(nan, 0, 0), Eigen::Vector3d(0, 1e300, 0),
+                                   Eigen::Vector3d(0, 0, -std::numeric_limits<double>::infinity())}) {
+    EXPECT_EQ(field.At(p), field.background());
+    EXPECT_EQ(field.At(std::vector<Eigen::Vector3d>{p}), std::vector<float>{field.background()});
+  }
 }
 
 TEST(UncertaintyFieldTest, DefaultFieldReadsZero) {

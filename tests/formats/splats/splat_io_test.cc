@@ -48,7 +48,9 @@ TEST_F(SplatIoTest, NamesEveryFormat) {
     names.insert(SplatFormatName(format));
   }
   EXPECT_EQ(names.size(), 3u);
-  EXPECT_EQ(std::string(SplatFormatName(SplatFormat::kSpz)), "Niantic SPZ");
+  EXPECT_EQ(std::string(SplatFormatName(SplatFormat::kSpz)), "spz");
+  EXPECT_EQ(std::string(SplatFormatName(SplatFormat::kInriaPly)), "3dgs-ply");
+  EXPECT_EQ(std::string(SplatFormatName(SplatFormat::kCompressedPly)), "compressed-ply");
 }
 
 TEST_F(SplatIoTest, DetectsFormatsFromContentNotExtension) {

@@ -49,8 +49,8 @@ struct UncertaintyMap {
 };
 
 enum class MapCompression {
-  kNone,   // raw buffers: fastest to load
-  kBlosc,  // blosc (lz4) on every buffer: smaller, still well within the load budget
+  kNone,   // raw buffers (of the field, its active voxels only)
+  kBlosc,  // blosc (lz4) on every buffer: the smallest file, loads as fast as kNone
   kZip,    // zlib on the voxel field only (OpenVDB compresses no point attributes with zip)
 };
 
@@ -83,16 +83,19 @@ class UncertaintyField {
   // An empty field: every query reads 0.
   UncertaintyField();
 
-  // Reads only what the field needs from a map file (same checks as ReadMapFile).
+  // The field of a map file, after ReadMapFile's checks of the file, its
+  // version and the field grid (the Gaussians are not checked or kept).
   static UncertaintyField Load(const std::string& path);
-  // The field WriteMapFile would store for map.
+  // The field WriteMapFile would store for map; a bad map throws FormatError
+  // as WriteMapFile does, naming the file "(in-memory map)".
   static UncertaintyField Build(const UncertaintyMap& map);
 
   // Trilinear interpolation of the voxel values at a world point. Voxels
   // without a Gaussian nearby read background(), so empty space reads as
   // uncertain as the least certain Gaussian.
   float At(const Eigen::Vector3d& point_in_world) const;
-  // At for many points (one cached tree walk: faster than repeated At).
+  // At for many points, sharing one accessor's cache of the last tree nodes
+  // visited (pays off for spatially coherent points).
   std::vector<float> At(const std::vector<Eigen::Vector3d>& points_in_world) const;
 
   double voxel_size() const;

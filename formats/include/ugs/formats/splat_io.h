@@ -16,6 +16,8 @@ enum class SplatFormat {
   kSpz,            // Niantic .spz (versions 2-3: gzip; 4: zstd streams)
 };
 
+// Stable machine-readable ids ("3dgs-ply", "compressed-ply", "spz"): part of
+// the `ugs-map inspect` JSON contract.
 const char* SplatFormatName(SplatFormat format);
 
 // Sniffs the format from the file's first bytes (PLY header element names,

@@ -15,6 +15,8 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -50,13 +52,6 @@ struct RenderBackwardResult {
   Eigen::Matrix<double, kPoseDimension, 1> cam_from_world = Eigen::Matrix<double, kPoseDimension, 1>::Zero();
 };
 
-// Gradients of L through Render(cloud, camera, cam_from_world, options).
-// Throws std::invalid_argument like Render, or when a non-empty gradient
-// buffer has the wrong size.
-RenderBackwardResult RenderBackward(const GaussianCloud& cloud, const PinholeCamera& camera,
-                                    const Rigid3d& cam_from_world, const RenderOptions& options,
-                                    const RenderOutputGradients& output_gradients);
-
 // Which rendered channels the per-view information sums over.
 struct InformationChannels {
   bool rgb = true;     // the three colour channels (background as in the options)
@@ -76,14 +71,47 @@ inline constexpr int PackedInformationIndex(int row, int col) {
 // g = d out_{p,c} / d q is the gradient of the pixel's channel value with
 // respect to the Gaussian's per-view quantities q (ViewQuantity). With G the
 // Gaussian's ViewJacobian, diag(G^T M G) is exactly sum_{p,c} (G^T g)^2.
-struct ViewInformation {
-  std::vector<uint32_t> gaussian_index;  // cloud indices, front to back
-  std::vector<double> packed;            // kNumPackedInformation per Gaussian
+//
+// visit(index, packed) receives each such Gaussian's cloud index and its M
+// (kNumPackedInformation values, PackedInformationIndex), once per Gaussian,
+// concurrently from several threads in no fixed order: it must only touch
+// state of its own Gaussian. M itself does not depend on the thread count.
+using InformationVisitor = std::function<void(std::size_t index, const double* packed)>;
+
+// Backward passes with reusable working memory (as Renderer: fresh buffers
+// page-fault anew for every view), for callers that differentiate many views.
+// Not thread-safe; distinct BackwardRenderers are independent.
+class BackwardRenderer {
+ public:
+  BackwardRenderer();
+  ~BackwardRenderer();
+  BackwardRenderer(BackwardRenderer&&) noexcept;
+  BackwardRenderer& operator=(BackwardRenderer&&) noexcept;
+
+  // Gradients of L through Render(cloud, camera, cam_from_world, options),
+  // into *result (its buffers reused). Throws std::invalid_argument like
+  // Render, or when a non-empty gradient buffer has the wrong size.
+  void Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                const RenderOptions& options, const RenderOutputGradients& output_gradients,
+                RenderBackwardResult* result);
+
+  // The per-view information of every blended Gaussian, to visit (above).
+  // Throws like Render; the options' background enters the colour channels.
+  void VisitInformation(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                        const RenderOptions& options, const InformationChannels& channels,
+                        const InformationVisitor& visit);
+
+ private:
+  struct Workspace;
+  std::unique_ptr<Workspace> workspace_;
 };
 
-// Throws like Render; the options' background enters the colour channels.
-ViewInformation ComputeViewInformation(const GaussianCloud& cloud, const PinholeCamera& camera,
-                                       const Rigid3d& cam_from_world, const RenderOptions& options,
-                                       const InformationChannels& channels);
+// One-off passes with a temporary BackwardRenderer.
+RenderBackwardResult RenderBackward(const GaussianCloud& cloud, const PinholeCamera& camera,
+                                    const Rigid3d& cam_from_world, const RenderOptions& options,
+                                    const RenderOutputGradients& output_gradients);
+void VisitViewInformation(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                          const RenderOptions& options, const InformationChannels& channels,
+                          const InformationVisitor& visit);
 
 }  // namespace ugs

@@ -30,19 +30,34 @@ Image RenderResultToImage(const RenderResult& render);
 // units; 0 where nothing was blended.
 std::vector<ExrChannel> RenderResultToExrChannels(const RenderResult& render);
 
-// PNG: RGB; EXR: every channel above. Throws like WritePng / WriteExr and
+// PNG: RGB; EXR: every channel above, then `uncertainty` when given (W * H
+// values of U, uncertainty_render.h). Throws like WritePng / WriteExr and
 // RenderFileKindFromPath.
-void WriteRenderResult(const std::string& path, const RenderResult& render);
+void WriteRenderResult(const std::string& path, const RenderResult& render,
+                       const std::vector<float>* uncertainty = nullptr);
+
+// False-colour image of U (turbo colour map): each value is normalised to
+// [0, 1] between the 5th and 95th percentiles of the pixels with geometry
+// (n_contrib > 0), as the UPnP normalises it; pixels without geometry are
+// black.
+Image UncertaintyColormap(const std::vector<float>& uncertainty, const RenderResult& render);
+
+// Where --colormap writes: OUT.png -> OUT_uncertainty.png (beside it).
+std::string ColormapPath(const std::string& output_path);
 
 // The `render` subcommand's options.
 struct RenderCommandOptions {
-  std::string map_path;     // any splat file ReadSplatFile reads
+  std::string map_path;     // any splat file ReadSplatFile reads, or a baked map
   std::string camera_path;  // CAMERA.json (docs/conventions.md)
   std::string output_path;  // .png or .exr
   int sh_degree = -1;       // -1: the map's
   double near_plane = 0.01;
   std::string background = "0,0,0";  // r,g,b in [0, 1]
   int num_threads = 0;               // 0: TBB's default
+  // Baked maps only: how U is composited ("paper" or "released"), and
+  // whether to write its false-colour PNG beside the output.
+  std::string uncertainty_composite = "paper";
+  bool colormap = false;
 
   // Empty when valid; otherwise a sentence naming the option and value.
   std::string Validate() const;
@@ -67,14 +82,19 @@ void AddRenderCommandOptions(App* command, RenderCommandOptions* options) {
   command->add_option("--near", options->near_plane, "Near plane: Gaussians at view depth <= this are culled");
   command->add_option("--background", options->background, "Background colour r,g,b in [0, 1]");
   command->add_option("--threads", options->num_threads, "Renderer threads (0: all cores)");
+  command->add_option("--uncertainty", options->uncertainty_composite,
+                      "Baked maps: U compositing, paper (Eq. 7) or released (the released code's log rule)");
+  command->add_flag("--colormap", options->colormap,
+                    "Baked maps: also write a false-colour PNG of U beside the output (OUT_uncertainty.png)");
 }
 
 struct RenderCommandReport {
-  std::string map_format;  // SplatFormatName
+  std::string map_format;  // SplatFormatName, or "ugs-map" for a baked map
   std::size_t num_gaussians = 0;
   int sh_degree = 0;
   int width = 0, height = 0;
   RenderSummary summary;
+  std::string colormap_path;  // written only with --colormap
   // Things the user should know, one line each (e.g. distortion ignored).
   std::vector<std::string> notes;
 };

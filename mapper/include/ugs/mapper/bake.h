@@ -1,0 +1,60 @@
+// `ugs-map bake`: Fisher information of a map over a camera set, reduced to
+// one uncertainty value per Gaussian and written as the baked map file the
+// runtime loads (formats/map_file.h; docs/uncertainty.md says what is baked).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "ugs/formats/gaussians.h"
+#include "ugs/mapper/fisher.h"
+
+namespace ugs {
+
+struct BakeOptions {
+  std::string map_path;      // any splat file ReadSplatFile reads
+  std::string cameras_path;  // transforms.json or COLMAP model
+  std::string output_path;   // the map file (.vdb)
+  std::string fisher_csv_path;  // optional --export-fisher
+  // Parameter groups whose Fisher diagonal enters the uncertainty: mean,
+  // log_scale, rotation, opacity, colour. Geometry (mean) by default: the
+  // PnP needs to know where depth is unreliable.
+  std::vector<std::string> parameter_groups = {"mean"};
+  double lambda = 1e-6;     // variance = 1 / (information + lambda), FisherRF's damping
+  std::string output = "rgb";  // rgb | depth | rgb+depth: what the likelihood is on
+  int width = 256;          // Fisher renders at this width (cameras scaled); 0: the cameras' own
+  int num_threads = 0;      // 0: TBB's default
+  double voxel_size = 0;    // of the uncertainty field; 0: automatic
+
+  // Empty when valid; otherwise a sentence naming the option and value.
+  std::string Validate() const;
+};
+
+struct BakeReport {
+  std::size_t num_gaussians = 0;
+  int num_views = 0;
+  int fisher_width = 0, fisher_height = 0;
+  double fisher_seconds = 0, write_seconds = 0;
+  double uncertainty_p5 = 0, uncertainty_p50 = 0, uncertainty_p95 = 0;
+  std::size_t num_unconstrained = 0;  // Gaussians with zero information
+  std::size_t file_bytes = 0;
+};
+
+// u_i = sum over the chosen parameters k of 1 / (H_ik + lambda): the trace of
+// the damped inverse diagonal Fisher, a variance (docs/uncertainty.md).
+// information_i = sum_k H_ik. Column indices from fisher.parameter_names.
+void ReduceFisher(const FisherDiagonal& fisher, const std::vector<std::string>& parameter_groups, double lambda,
+                  std::vector<float>* uncertainty, std::vector<float>* information);
+
+// Parameter names of a group ("mean" -> mean_x mean_y mean_z, ...). Throws
+// std::invalid_argument naming an unknown group.
+std::vector<std::string> ParameterGroupNames(const std::string& group);
+
+// Runs the bake; progress(done, total) after each view. Throws
+// std::invalid_argument (options), FormatError (inputs) or std::runtime_error.
+BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>& progress = {});
+
+std::string DescribeBakeReport(const BakeOptions& options, const BakeReport& report);
+
+}  // namespace ugs
