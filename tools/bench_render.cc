@@ -78,7 +78,7 @@ void BenchResolution(const BenchScene& scene, int width, int repeats, int thread
   const PinholeCamera camera = CameraOfWidth(width, scene.focal_at_640);
   ugs::RenderOptions options;
   options.num_threads = threads;
-  std::vector<double> total, preprocess, binning, blend;
+  std::vector<double> total, preprocess, blend;
   ugs::RenderSummary summary;
   ugs::Renderer renderer;  // reused across frames, as a caller rendering many views would
   ugs::RenderResult result;
@@ -87,14 +87,12 @@ void BenchResolution(const BenchScene& scene, int width, int repeats, int thread
     renderer.Render(scene.cloud, camera, scene.cam_from_world, options, {}, &result, &summary);
     total.push_back(summary.total_ms);
     preprocess.push_back(summary.preprocess_ms);
-    binning.push_back(summary.binning_ms);
     blend.push_back(summary.blend_ms);
   }
   const double blend_ms = Percentile(blend, 0.5);
   const double pixels = static_cast<double>(camera.width) * camera.height;
-  std::printf("%-10s %4dx%-4d %9.2f %9.2f %8.2f %8.2f %9zu %10zu %9.1f %10.0f %9.2f\n", scene.name.c_str(),
-              camera.width, camera.height, Percentile(total, 0.5), Percentile(preprocess, 0.5),
-              Percentile(binning, 0.5), blend_ms, summary.num_visible, summary.num_tile_intersections,
+  std::printf("%-10s %4dx%-4d %9.2f %10.2f %8.2f %9zu %10zu %9.1f %10.0f %9.2f\n", scene.name.c_str(),
+              camera.width, camera.height, Percentile(total, 0.5), Percentile(preprocess, 0.5), blend_ms, summary.num_visible, summary.num_tile_intersections,
               summary.num_evaluations / pixels, summary.num_evaluations / (blend_ms * 1e3),
               static_cast<double>(summary.peak_scratch_bytes) / scene.cloud.ByteSize());
 }
@@ -159,7 +157,7 @@ int main(int argc, char** argv) {
     }
 
     std::printf("threads: %d (0 = all)\n", threads);
-    std::printf("%-10s %-9s %9s %9s %8s %8s %9s %10s %9s %10s %9s\n", "scene", "size", "total_ms", "project", "bin",
+    std::printf("%-10s %-9s %9s %10s %8s %9s %10s %9s %10s %9s\n", "scene", "size", "total_ms", "preprocess",
                 "blend", "visible", "tile_pairs", "eval/px", "Meval/s", "mem/map");
     for (const BenchScene& scene : scenes) {
       std::printf("%-10s %zu Gaussians, %.1f MB of parameters\n", scene.name.c_str(), scene.cloud.size(),

@@ -13,8 +13,7 @@
 #include <stdexcept>
 #include <utility>
 
-#include "ugs/render/projection.h"
-#include "ugs/render/spherical_harmonics.h"
+#include "tile_lists.h"
 #include "ugs/render/splat_math.h"
 
 namespace ugs {
@@ -34,22 +33,15 @@ std::string RenderOptions::Validate() const {
 
 namespace {
 
-constexpr int kTileSize = 16;
-constexpr int kTilePixels = kTileSize * kTileSize;
+using render_internal::BlendGaussian;
+using render_internal::kTilePixels;
+using render_internal::kTileSize;
+using render_internal::ViewLists;
 
 using Clock = std::chrono::steady_clock;
 double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
-
-// What the blending loop reads of one Gaussian, in depth order.
-struct PackedGaussian {
-  float mean_x, mean_y;
-  float conic_a, conic_b, conic_c;
-  float opacity, depth;
-  float rgb[3];
-  int32_t x_min, x_max, y_min, y_max;
-};
 
 void CheckInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const RenderOptions& options,
                  const ExtraChannels& extra) {
@@ -67,144 +59,12 @@ void CheckInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const 
     throw std::invalid_argument("GaussianCloud: 2^32 Gaussians or more");
 }
 
-// Stable LSD radix sort of values by 32-bit keys, 8 bits a pass, skipping
-// passes whose digit is the same for every key. Positive float depths order
-// like their IEEE bits; stability keeps equal depths in index order, so the
-// order is total and deterministic.
-void RadixSortByKey(std::vector<uint32_t>& keys, std::vector<uint32_t>& values, std::vector<uint32_t>& keys_tmp,
-                    std::vector<uint32_t>& values_tmp) {
-  const std::size_t n = keys.size();
-  keys_tmp.resize(n);
-  values_tmp.resize(n);
-  std::array<std::array<std::size_t, 256>, 4> histograms{};
-  for (uint32_t key : keys)
-    for (int pass = 0; pass < 4; ++pass) ++histograms[pass][(key >> (8 * pass)) & 0xff];
-  for (int pass = 0; pass < 4; ++pass) {
-    std::array<std::size_t, 256>& histogram = histograms[pass];
-    if (std::any_of(histogram.begin(), histogram.end(), [n](std::size_t c) { return c == n; })) continue;
-    std::size_t total = 0;
-    for (std::size_t& count : histogram) total += std::exchange(count, total);
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::size_t slot = histogram[(keys[i] >> (8 * pass)) & 0xff]++;
-      keys_tmp[slot] = keys[i];
-      values_tmp[slot] = values[i];
-    }
-    keys.swap(keys_tmp);
-    values.swap(values_tmp);
-  }
-}
-
 }  // namespace
 
 struct Renderer::Workspace {
-  std::vector<ProjectedGaussian> projected;  // per map Gaussian
-  std::vector<uint8_t> visible;
-  std::vector<uint32_t> depth_keys, order, keys_tmp, order_tmp;
-  // Visible Gaussians in (depth, index) order and their map indices.
-  std::vector<PackedGaussian> sorted;
-  std::vector<uint32_t> source_index;
-  // Tile lists: the Gaussians of tile t, front to back, are
-  // entries[offsets[t] .. offsets[t+1]).
-  int tiles_x = 0, tiles_y = 0;
-  std::vector<std::size_t> chunk_counts, offsets;
-  std::vector<uint32_t> entries;
+  ViewLists view;
   std::vector<std::size_t> tile_evaluations;
-
-  std::size_t Bytes() const {
-    return projected.capacity() * sizeof(ProjectedGaussian) + visible.capacity() +
-           (depth_keys.capacity() + order.capacity() + keys_tmp.capacity() + order_tmp.capacity() +
-            source_index.capacity() + entries.capacity()) * sizeof(uint32_t) +
-           sorted.capacity() * sizeof(PackedGaussian) +
-           (chunk_counts.capacity() + offsets.capacity() + tile_evaluations.capacity()) * sizeof(std::size_t);
-  }
-
-  void ProjectAndSort(const GaussianCloud& cloud, const ProjectionCamera& camera, const RenderOptions& options);
-  void BinIntoTiles(int width, int height);
 };
-
-namespace {
-
-void PackGaussian(const GaussianCloud& cloud, uint32_t i, const ProjectedGaussian& p, const ProjectionCamera& camera,
-                  int sh_degree, PackedGaussian& g) {
-  g = {p.mean_x, p.mean_y, p.conic_a, p.conic_b, p.conic_c, p.opacity, p.depth, {0, 0, 0},
-       p.x_min, p.x_max, p.y_min, p.y_max};
-  const float* m = &cloud.means[3 * static_cast<std::size_t>(i)];
-  float dir[3] = {m[0] - camera.centre[0], m[1] - camera.centre[1], m[2] - camera.centre[2]};
-  const float norm = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
-  for (float& d : dir) d /= norm;
-  EvaluateShColour(&cloud.sh[static_cast<std::size_t>(i) * cloud.num_sh_coefficients() * 3], sh_degree, dir, g.rgb);
-}
-
-}  // namespace
-
-// Projects every Gaussian, then keeps the visible ones sorted front to back.
-void Renderer::Workspace::ProjectAndSort(const GaussianCloud& cloud, const ProjectionCamera& camera,
-                                         const RenderOptions& options) {
-  const std::size_t n = cloud.size();
-  projected.resize(n);
-  visible.resize(n);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& range) {
-    for (std::size_t i = range.begin(); i != range.end(); ++i)
-      visible[i] = ProjectGaussian(cloud, i, camera, options, &projected[i]);
-  });
-
-  depth_keys.clear();
-  order.clear();
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!visible[i]) continue;
-    depth_keys.push_back(std::bit_cast<uint32_t>(projected[i].depth));
-    order.push_back(static_cast<uint32_t>(i));
-  }
-  RadixSortByKey(depth_keys, order, keys_tmp, order_tmp);
-
-  const int sh_degree = options.sh_degree < 0 ? cloud.sh_degree : std::min(options.sh_degree, cloud.sh_degree);
-  sorted.resize(order.size());
-  source_index.assign(order.begin(), order.end());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 2048), [&](const auto& range) {
-    for (std::size_t s = range.begin(); s != range.end(); ++s)
-      PackGaussian(cloud, order[s], projected[order[s]], camera, sh_degree, sorted[s]);
-  });
-}
-
-// Buckets the depth-sorted Gaussians into tiles. The sorted list is cut into
-// a fixed number of chunks (independent of the thread count); each chunk
-// counts, a prefix sum gives each (tile, chunk) its slots, and each chunk
-// writes its own: every tile list comes out in depth order, identical for
-// any number of threads, without a per-tile sort.
-void Renderer::Workspace::BinIntoTiles(int width, int height) {
-  tiles_x = (width + kTileSize - 1) / kTileSize;
-  tiles_y = (height + kTileSize - 1) / kTileSize;
-  const std::size_t num_tiles = static_cast<std::size_t>(tiles_x) * tiles_y;
-  const std::size_t n = sorted.size();
-  const std::size_t num_chunks = std::clamp<std::size_t>(n / 4096, 1, 32);
-  const auto chunk_begin = [&](std::size_t c) { return n * c / num_chunks; };
-  const auto for_each_tile = [&](const PackedGaussian& g, auto&& fn) {
-    for (int ty = g.y_min / kTileSize; ty <= g.y_max / kTileSize; ++ty)
-      for (int tx = g.x_min / kTileSize; tx <= g.x_max / kTileSize; ++tx)
-        fn(static_cast<std::size_t>(ty) * tiles_x + tx);
-  };
-
-  chunk_counts.assign(num_chunks * num_tiles, 0);  // [chunk][tile]
-  tbb::parallel_for(std::size_t{0}, num_chunks, [&](std::size_t c) {
-    std::size_t* counts = &chunk_counts[c * num_tiles];
-    for (std::size_t s = chunk_begin(c); s < chunk_begin(c + 1); ++s)
-      for_each_tile(sorted[s], [&](std::size_t t) { ++counts[t]; });
-  });
-  // Exclusive prefix over (tile, chunk): counts become write cursors.
-  offsets.resize(num_tiles + 1);
-  std::size_t total = 0;
-  for (std::size_t t = 0; t < num_tiles; ++t) {
-    offsets[t] = total;
-    for (std::size_t c = 0; c < num_chunks; ++c) total += std::exchange(chunk_counts[c * num_tiles + t], total);
-  }
-  offsets[num_tiles] = total;
-  entries.resize(total);
-  tbb::parallel_for(std::size_t{0}, num_chunks, [&](std::size_t c) {
-    std::size_t* cursor = &chunk_counts[c * num_tiles];
-    for (std::size_t s = chunk_begin(c); s < chunk_begin(c + 1); ++s)
-      for_each_tile(sorted[s], [&](std::size_t t) { entries[cursor[t]++] = static_cast<uint32_t>(s); });
-  });
-}
 
 namespace {
 
@@ -235,7 +95,7 @@ inline I Iota() {
 // row whose first column is x_first: the reference's per-pixel rule (skip
 // below 1/255, stop before T < 1e-4), branch-free with masks.
 template <typename F, bool kWithWeights>
-void BlendLanes(const PackedGaussian& g, int x_first, int y, TileState& s, int lane0) {
+void BlendLanes(const BlendGaussian& g, int x_first, int y, TileState& s, int lane0) {
   using I = simd::IntOf<F>;
   const I lane_x = Iota<I>() + x_first;
   const F dx = g.mean_x - __builtin_convertvector(lane_x, F);
@@ -273,7 +133,7 @@ Segment NarrowestSegment(int first, int last) {
 }
 
 template <bool kWithWeights>
-void BlendSegment(const PackedGaussian& g, int x0, int y, TileState& s, int row_lane0, Segment segment) {
+void BlendSegment(const BlendGaussian& g, int x0, int y, TileState& s, int row_lane0, Segment segment) {
   const int lane0 = row_lane0 + segment.offset;
   const int x_first = x0 + segment.offset;
   switch (segment.width) {
@@ -330,9 +190,9 @@ void WriteTile(const TileState& s, const std::vector<float>& extra_sums, int num
 constexpr std::size_t kStopCheckInterval = 16;
 
 struct TileJob {
-  const std::vector<PackedGaussian>& sorted;
+  const std::vector<BlendGaussian>& sorted;
   const std::vector<uint32_t>& source_index;
-  const std::size_t* list_begin;  // &offsets[tile]
+  const std::size_t* list_begin;  // &lists.offsets[tile]
   const std::vector<uint32_t>& entries;
   const ExtraChannels& extra;
   const RenderOptions& options;
@@ -353,7 +213,7 @@ std::size_t BlendTile(const TileJob& job, int tx, int ty, RenderResult& out) {
   for (std::size_t e = begin; e < end; ++e) {
     if ((e - begin) % kStopCheckInterval == kStopCheckInterval - 1 && !AnyActive(s)) break;
     const uint32_t index = job.entries[e];
-    const PackedGaussian& g = job.sorted[index];
+    const BlendGaussian& g = job.sorted[index];
     const int row_begin = std::max(g.y_min, y0), row_end = std::min(g.y_max, y1 - 1);
     const int first = std::max(g.x_min, x0) - x0, last = std::min(g.x_max, x1 - 1) - x0;
     evaluations += static_cast<std::size_t>(last - first + 1) * (row_end - row_begin + 1);
@@ -403,20 +263,18 @@ void Renderer::Render(const GaussianCloud& cloud, const PinholeCamera& camera, c
   Workspace& w = *workspace_;
   const auto run = [&] {
     const auto start = Clock::now();
-    w.ProjectAndSort(cloud, MakeProjectionCamera(camera, cam_from_world, options.near_plane), options);
-    out.preprocess_ms = MsSince(start);
-
-    const auto binning_start = Clock::now();
-    w.BinIntoTiles(camera.width, camera.height);
-    out.binning_ms = MsSince(binning_start);
+    render_internal::BuildViewLists(cloud, camera, cam_from_world, options, /*with_slots=*/false, &w.view);
+    out.preprocess_ms = MsSince(start);  // projection, sort and binning
 
     const auto blend_start = Clock::now();
     PrepareResult(camera.width, camera.height, extra.count, *result);
-    const int num_tiles = w.tiles_x * w.tiles_y;
+    const render_internal::TileLists& lists = w.view.lists;
+    const int num_tiles = lists.tiles_x * lists.tiles_y;
     w.tile_evaluations.assign(num_tiles, 0);
     tbb::parallel_for(0, num_tiles, [&](int t) {
-      const TileJob job{w.sorted, w.source_index, &w.offsets[t], w.entries, extra, options};
-      w.tile_evaluations[t] = BlendTile(job, t % w.tiles_x, t / w.tiles_x, *result);
+      const TileJob job{w.view.sorted.gaussians, w.view.sorted.source_index, &lists.offsets[t], lists.entries,
+                        extra, options};
+      w.tile_evaluations[t] = BlendTile(job, t % lists.tiles_x, t / lists.tiles_x, *result);
     });
     out.blend_ms = MsSince(blend_start);
     out.total_ms = MsSince(start);
@@ -428,11 +286,11 @@ void Renderer::Render(const GaussianCloud& cloud, const PinholeCamera& camera, c
     arena.execute(run);
   }
   out.num_gaussians = cloud.size();
-  out.num_visible = w.sorted.size();
-  out.num_tile_intersections = w.entries.size();
+  out.num_visible = w.view.sorted.gaussians.size();
+  out.num_tile_intersections = w.view.lists.entries.size();
   out.num_evaluations = 0;
   for (std::size_t e : w.tile_evaluations) out.num_evaluations += e;
-  out.peak_scratch_bytes = w.Bytes();
+  out.peak_scratch_bytes = w.view.Bytes() + w.tile_evaluations.capacity() * sizeof(std::size_t);
 }
 
 RenderResult Render(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,

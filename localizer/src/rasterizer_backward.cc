@@ -416,7 +416,7 @@ struct BackwardRenderer::Workspace {
 void BackwardRenderer::Workspace::Backward(const GaussianCloud& cloud, const PinholeCamera& camera,
                                            const Rigid3d& cam_from_world, const RenderOptions& options,
                                            const RenderOutputGradients& gradients, RenderBackwardResult* result) {
-  render_internal::BuildViewLists(cloud, camera, cam_from_world, options, &view);
+  render_internal::BuildViewLists(cloud, camera, cam_from_world, options, /*with_slots=*/true, &view);
   SweepAllTiles(view, options, GradientPolicy{&gradients, camera.width}, camera.width, camera.height, &slots);
 
   const std::size_t n = cloud.size();
@@ -462,7 +462,7 @@ void BackwardRenderer::Workspace::Information(const GaussianCloud& cloud, const 
                                               const Rigid3d& cam_from_world, const RenderOptions& options,
                                               const InformationVisitor& visit) {
   using Policy = InformationPolicy<kRgb, kDepth>;
-  render_internal::BuildViewLists(cloud, camera, cam_from_world, options, &view);
+  render_internal::BuildViewLists(cloud, camera, cam_from_world, options, /*with_slots=*/true, &view);
   SweepAllTiles(view, options, Policy{}, camera.width, camera.height, &slots);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, view.sorted.gaussians.size(), 512), [&](const auto& range) {
     double total[Policy::kNumSums], packed[kNumPackedInformation];

@@ -2,11 +2,12 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
+#include <utility>
 
 #include "ugs/render/spherical_harmonics.h"
 
@@ -25,9 +26,44 @@ void ForwardColour(const GaussianCloud& cloud, std::size_t i, const ProjectionCa
   EvaluateShColour(&cloud.sh[i * cloud.num_sh_coefficients() * 3], sh_degree, dir, rgb);
 }
 
+std::size_t ViewLists::Bytes() const {
+  const auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+  return bytes(projected) + bytes(visible) + bytes(depth_keys) + bytes(order) + bytes(keys_tmp) + bytes(order_tmp) +
+         bytes(chunk_counts) + bytes(sorted.gaussians) + bytes(sorted.source_index) + bytes(lists.offsets) +
+         bytes(lists.entries) + bytes(lists.slot_offsets) + bytes(lists.slots);
+}
+
 namespace {
 
-// Fills view->sorted with the visible Gaussians in (depth, index) order.
+// Stable LSD radix sort of values by 32-bit keys, 8 bits a pass, skipping
+// passes whose digit is the same for every key. Positive float depths order
+// like their IEEE bits; stability keeps equal depths in index order, so the
+// order is total and deterministic. (Linear time: a comparison sort of the
+// visible Gaussians cost more than projecting them.)
+void RadixSortByKey(std::vector<uint32_t>& keys, std::vector<uint32_t>& values, std::vector<uint32_t>& keys_tmp,
+                    std::vector<uint32_t>& values_tmp) {
+  const std::size_t n = keys.size();
+  keys_tmp.resize(n);
+  values_tmp.resize(n);
+  std::array<std::array<std::size_t, 256>, 4> histograms{};
+  for (uint32_t key : keys)
+    for (int pass = 0; pass < 4; ++pass) ++histograms[pass][(key >> (8 * pass)) & 0xff];
+  for (int pass = 0; pass < 4; ++pass) {
+    std::array<std::size_t, 256>& histogram = histograms[pass];
+    if (std::any_of(histogram.begin(), histogram.end(), [n](std::size_t c) { return c == n; })) continue;
+    std::size_t total = 0;
+    for (std::size_t& count : histogram) total += std::exchange(count, total);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t slot = histogram[(keys[i] >> (8 * pass)) & 0xff]++;
+      keys_tmp[slot] = keys[i];
+      values_tmp[slot] = values[i];
+    }
+    keys.swap(keys_tmp);
+    values.swap(values_tmp);
+  }
+}
+
+// Projects every Gaussian, then keeps the visible ones sorted front to back.
 void ProjectAndSort(const GaussianCloud& cloud, const RenderOptions& options, ViewLists* view) {
   const std::size_t n = cloud.size();
   view->projected.resize(n);
@@ -37,80 +73,102 @@ void ProjectAndSort(const GaussianCloud& cloud, const RenderOptions& options, Vi
       view->visible[i] = ProjectGaussian(cloud, i, view->camera, options, &view->projected[i]);
   });
 
-  // (depth bits, index): depth > 0, so its IEEE bits order like the value and
-  // the index makes the order total, as in the forward.
-  std::vector<uint64_t>& keys = view->keys;
-  keys.clear();
-  for (std::size_t i = 0; i < n; ++i)
-    if (view->visible[i])
-      keys.push_back((static_cast<uint64_t>(std::bit_cast<uint32_t>(view->projected[i].depth)) << 32) | i);
-  tbb::parallel_sort(keys.begin(), keys.end());
+  view->depth_keys.clear();
+  view->order.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!view->visible[i]) continue;
+    view->depth_keys.push_back(std::bit_cast<uint32_t>(view->projected[i].depth));
+    view->order.push_back(static_cast<uint32_t>(i));
+  }
+  RadixSortByKey(view->depth_keys, view->order, view->keys_tmp, view->order_tmp);
 
   const int sh_degree = UsedShDegree(cloud, options);
   DepthSortedGaussians& sorted = view->sorted;
-  sorted.gaussians.resize(keys.size());
-  sorted.source_index.resize(keys.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, keys.size(), 2048), [&](const auto& range) {
+  sorted.gaussians.resize(view->order.size());
+  sorted.source_index.assign(view->order.begin(), view->order.end());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, view->order.size(), 2048), [&](const auto& range) {
     for (std::size_t s = range.begin(); s != range.end(); ++s) {
-      const uint32_t i = static_cast<uint32_t>(keys[s] & 0xffffffffu);
+      const uint32_t i = view->order[s];
       const ProjectedGaussian& p = view->projected[i];
       BlendGaussian& g = sorted.gaussians[s];
       g = {p.mean_x, p.mean_y, p.conic_a, p.conic_b, p.conic_c, p.opacity, p.depth, {0, 0, 0},
            p.x_min, p.x_max, p.y_min, p.y_max};
       ForwardColour(cloud, i, view->camera, sh_degree, g.rgb);
-      sorted.source_index[s] = i;
     }
   });
 }
 
-// Serial: a counting pass and a filling pass over the depth-sorted list, so
-// every tile list comes out in depth order, and every Gaussian's slots in
-// (tile row, tile column) order.
+template <typename Fn>
+void ForEachTile(const BlendGaussian& g, int tiles_x, Fn&& fn) {
+  for (int ty = g.y_min / kTileSize; ty <= g.y_max / kTileSize; ++ty)
+    for (int tx = g.x_min / kTileSize; tx <= g.x_max / kTileSize; ++tx)
+      fn(static_cast<std::size_t>(ty) * tiles_x + tx);
+}
+
+// Buckets the depth-sorted Gaussians into tiles. The sorted list is cut into
+// a fixed number of chunks (independent of the thread count); each chunk
+// counts, a prefix sum gives each (tile, chunk) its slots, and each chunk
+// writes its own: every tile list comes out in depth order, identical for
+// any number of threads, without a per-tile sort.
 void BinIntoTiles(int width, int height, ViewLists* view) {
   const std::vector<BlendGaussian>& gaussians = view->sorted.gaussians;
   TileLists& lists = view->lists;
   lists.tiles_x = (width + kTileSize - 1) / kTileSize;
   lists.tiles_y = (height + kTileSize - 1) / kTileSize;
   const std::size_t num_tiles = static_cast<std::size_t>(lists.tiles_x) * lists.tiles_y;
-  const auto for_each_tile = [&](const BlendGaussian& g, auto&& fn) {
-    for (int ty = g.y_min / kTileSize; ty <= g.y_max / kTileSize; ++ty)
-      for (int tx = g.x_min / kTileSize; tx <= g.x_max / kTileSize; ++tx)
-        fn(static_cast<std::size_t>(ty) * lists.tiles_x + tx);
-  };
+  const std::size_t n = gaussians.size();
+  const std::size_t num_chunks = std::clamp<std::size_t>(n / 4096, 1, 32);
+  const auto chunk_begin = [&](std::size_t c) { return n * c / num_chunks; };
 
-  std::vector<std::size_t>& cursor = view->cursor;
-  cursor.assign(num_tiles, 0);
-  lists.slot_offsets.resize(gaussians.size() + 1);
-  lists.slot_offsets[0] = 0;
+  std::vector<std::size_t>& counts = view->chunk_counts;
+  counts.assign(num_chunks * num_tiles, 0);
+  tbb::parallel_for(std::size_t{0}, num_chunks, [&](std::size_t c) {
+    std::size_t* chunk = &counts[c * num_tiles];
+    for (std::size_t s = chunk_begin(c); s < chunk_begin(c + 1); ++s)
+      ForEachTile(gaussians[s], lists.tiles_x, [&](std::size_t t) { ++chunk[t]; });
+  });
+  // Exclusive prefix over (tile, chunk): counts become write cursors.
+  lists.offsets.resize(num_tiles + 1);
+  std::size_t total = 0;
+  for (std::size_t t = 0; t < num_tiles; ++t) {
+    lists.offsets[t] = total;
+    for (std::size_t c = 0; c < num_chunks; ++c) total += std::exchange(counts[c * num_tiles + t], total);
+  }
+  lists.offsets[num_tiles] = total;
+  lists.entries.resize(total);
+  tbb::parallel_for(std::size_t{0}, num_chunks, [&](std::size_t c) {
+    std::size_t* cursor = &counts[c * num_tiles];
+    for (std::size_t s = chunk_begin(c); s < chunk_begin(c + 1); ++s)
+      ForEachTile(gaussians[s], lists.tiles_x,
+                  [&](std::size_t t) { lists.entries[cursor[t]++] = static_cast<uint32_t>(s); });
+  });
+}
+
+// The inverse of the tile lists: each sorted Gaussian's positions in
+// `entries`, in tile order (a serial pass over the entries keeps it fixed).
+void BuildSlots(ViewLists* view) {
+  TileLists& lists = view->lists;
+  const std::vector<BlendGaussian>& gaussians = view->sorted.gaussians;
+  lists.slot_offsets.assign(gaussians.size() + 1, 0);
   for (std::size_t s = 0; s < gaussians.size(); ++s) {
     std::size_t count = 0;
-    for_each_tile(gaussians[s], [&](std::size_t t) { ++cursor[t], ++count; });
+    ForEachTile(gaussians[s], lists.tiles_x, [&](std::size_t) { ++count; });
     lists.slot_offsets[s + 1] = lists.slot_offsets[s] + count;
   }
-  lists.offsets.resize(num_tiles + 1);
-  lists.offsets[0] = 0;
-  for (std::size_t t = 0; t < num_tiles; ++t) {
-    lists.offsets[t + 1] = lists.offsets[t] + cursor[t];
-    cursor[t] = lists.offsets[t];
-  }
-  lists.entries.resize(lists.offsets[num_tiles]);
-  lists.slots.resize(lists.offsets[num_tiles]);
-  for (std::size_t s = 0; s < gaussians.size(); ++s) {
-    std::size_t k = lists.slot_offsets[s];
-    for_each_tile(gaussians[s], [&](std::size_t t) {
-      lists.entries[cursor[t]] = static_cast<uint32_t>(s);
-      lists.slots[k++] = cursor[t]++;
-    });
-  }
+  lists.slots.resize(lists.entries.size());
+  std::vector<std::size_t>& cursor = view->chunk_counts;  // reused: binning is done
+  cursor.assign(lists.slot_offsets.begin(), lists.slot_offsets.end() - 1);
+  for (std::size_t e = 0; e < lists.entries.size(); ++e) lists.slots[cursor[lists.entries[e]]++] = e;
 }
 
 }  // namespace
 
 void BuildViewLists(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
-                    const RenderOptions& options, ViewLists* view) {
+                    const RenderOptions& options, bool with_slots, ViewLists* view) {
   view->camera = MakeProjectionCamera(camera, cam_from_world, options.near_plane);
   ProjectAndSort(cloud, options, view);
   BinIntoTiles(camera.width, camera.height, view);
+  if (with_slots) BuildSlots(view);
 }
 
 }  // namespace ugs::render_internal

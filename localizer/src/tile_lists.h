@@ -1,8 +1,6 @@
-// Internal to ugs_render: the forward pass's project / depth-sort / tile-bin
-// step, as the backward pass and the per-view information need it. It repeats
-// what rasterizer.cc does (same ProjectGaussian, same (depth, index) order,
-// same SH colour) so that the backward replays exactly the forward's blending
-// decisions; the forward keeps its own copy until the two are merged.
+// Internal to ugs_render: the project / depth-sort / tile-bin step that the
+// forward rasterizer, the backward pass and the per-view information share,
+// so that all three take exactly the same blending decisions.
 #pragma once
 
 #include <cstddef>
@@ -61,11 +59,16 @@ struct ViewLists {
   TileLists lists;
   std::vector<ProjectedGaussian> projected;  // per cloud Gaussian
   std::vector<uint8_t> visible;
-  std::vector<uint64_t> keys;
-  std::vector<std::size_t> cursor;  // per tile
+  std::vector<uint32_t> depth_keys, order, keys_tmp, order_tmp;
+  std::vector<std::size_t> chunk_counts;  // [binning chunk][tile]
+
+  // Bytes of working memory held.
+  std::size_t Bytes() const;
 };
 
+// Projects, sorts and bins one view; with_slots also fills lists.slot_offsets
+// and lists.slots (the backward needs them, the forward does not).
 void BuildViewLists(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
-                    const RenderOptions& options, ViewLists* view);
+                    const RenderOptions& options, bool with_slots, ViewLists* view);
 
 }  // namespace ugs::render_internal

@@ -182,7 +182,8 @@ inline FdResult CentralDifference(
       fine[j] = (4.0 * d2 - d1) / 3.0;
       const int k = first[j / per_pixel] + 2;
       if (fine[j] != 0.0)
-        noise[j] = 16.0 * std::ldexp(std::abs(base.values[j]), -23) / (plus[k].applied_offset - minus[k].applied_offset);
+        noise[j] = 16.0 * std::ldexp(std::abs(base.values[j]), -23) /
+                   (plus[k].applied_offset - minus[k].applied_offset);
     }
     const std::vector<double> r0 = reduce(coarse, stable), r1 = reduce(fine, stable);
     std::vector<double> disagreement(r0.size());

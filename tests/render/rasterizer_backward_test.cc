@@ -187,7 +187,8 @@ CheckStats CheckKind(const ParameterKind& kind, const Scene& scene, const Random
     const double f = fd.checked[0];
     if (std::abs(f) <= 1000 * noise) {
       ++stats.negligible;
-      EXPECT_NEAR(a, f, 10 * noise + 1e-4 * typical) << kind.name << "[" << j << "] (Gaussian " << j / per_gaussian << ")";
+      EXPECT_NEAR(a, f, 10 * noise + 1e-4 * typical)
+          << kind.name << "[" << j << "] (Gaussian " << j / per_gaussian << ")";
       continue;
     }
     ++stats.compared;
@@ -230,12 +231,15 @@ TEST_P(BackwardVsFiniteDifferences, EveryParameterKind) {
 INSTANTIATE_TEST_SUITE_P(ShDegreesAndSizes, BackwardVsFiniteDifferences,
                          ::testing::Combine(::testing::Values(0, 1, 2, 3), ::testing::Values(0.0f, 1.5f)));
 
+// Exp(offset e_component) * pose, with the rotation's exponential and the
+// translation as is (SE(3)'s V(omega) factor changes nothing to first order).
 Rigid3d Perturbed(const Rigid3d& pose, int component, double offset) {
   Eigen::Matrix<double, 6, 1> delta = Eigen::Matrix<double, 6, 1>::Zero();
   delta[component] = offset;
   const Eigen::Vector3d omega = delta.head<3>();
-  const Eigen::Quaterniond q = omega.norm() > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(omega.norm(), omega.normalized()))
-                                                : Eigen::Quaterniond::Identity();
+  const Eigen::Quaterniond q = omega.norm() > 0
+                                   ? Eigen::Quaterniond(Eigen::AngleAxisd(omega.norm(), omega.normalized()))
+                                   : Eigen::Quaterniond::Identity();
   return Rigid3d(q, delta.tail<3>()) * pose;
 }
 

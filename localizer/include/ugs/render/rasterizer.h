@@ -71,7 +71,8 @@ struct RenderSummary {
   // Working memory the Renderer holds after the frame (projection, sort and
   // tile lists), excluding the RenderResult buffers.
   std::size_t peak_scratch_bytes = 0;
-  double preprocess_ms = 0, binning_ms = 0, blend_ms = 0, total_ms = 0;
+  // preprocess: projection, SH colour, depth sort and tile binning.
+  double preprocess_ms = 0, blend_ms = 0, total_ms = 0;
 };
 
 // Renders repeatedly with reusable working memory: page faults on fresh
