@@ -45,18 +45,9 @@ double MsSince(Clock::time_point start) {
 
 void CheckInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const RenderOptions& options,
                  const ExtraChannels& extra) {
-  if (std::string error = options.Validate(); !error.empty())
-    throw std::invalid_argument("RenderOptions: " + error);
-  if (std::string error = camera.Validate(); !error.empty()) throw std::invalid_argument("camera: " + error);
-  const std::size_t n = cloud.size();
-  const std::size_t k = static_cast<std::size_t>(cloud.num_sh_coefficients());
-  if (cloud.sh_degree < 0 || cloud.sh_degree > 3 || cloud.means.size() != 3 * n ||
-      cloud.log_scales.size() != 3 * n || cloud.rotations.size() != 4 * n || cloud.sh.size() != 3 * k * n)
-    throw std::invalid_argument("GaussianCloud: inconsistent array sizes or SH degree");
+  render_internal::CheckRenderInputs(cloud, camera, options);
   if (extra.count < 0 || (extra.count > 0 && extra.values == nullptr))
     throw std::invalid_argument("ExtraChannels: count " + std::to_string(extra.count) + " without values");
-  if (n >= std::numeric_limits<uint32_t>::max())
-    throw std::invalid_argument("GaussianCloud: 2^32 Gaussians or more");
 }
 
 }  // namespace

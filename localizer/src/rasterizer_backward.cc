@@ -35,17 +35,6 @@ inline constexpr int kNumBehindFeatures = kFeatureOne;
 // h = d alpha / d(mean x, mean y, conic a, b, c, opacity).
 inline constexpr int kNumAlphaSlopes = 6;
 
-void CheckInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const RenderOptions& options) {
-  if (std::string error = options.Validate(); !error.empty())
-    throw std::invalid_argument("RenderOptions: " + error);
-  if (std::string error = camera.Validate(); !error.empty()) throw std::invalid_argument("camera: " + error);
-  const std::size_t n = cloud.size();
-  const std::size_t k = static_cast<std::size_t>(cloud.num_sh_coefficients());
-  if (cloud.sh_degree < 0 || cloud.sh_degree > 3 || cloud.means.size() != 3 * n ||
-      cloud.log_scales.size() != 3 * n || cloud.rotations.size() != 4 * n || cloud.sh.size() != 3 * k * n)
-    throw std::invalid_argument("GaussianCloud: inconsistent array sizes or SH degree");
-  if (n > std::numeric_limits<uint32_t>::max()) throw std::invalid_argument("GaussianCloud: more than 2^32 Gaussians");
-}
 
 void CheckGradientSize(std::span<const float> buffer, std::size_t expected, const char* name) {
   if (!buffer.empty() && buffer.size() != expected)
@@ -482,7 +471,7 @@ BackwardRenderer& BackwardRenderer::operator=(BackwardRenderer&&) noexcept = def
 void BackwardRenderer::Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
                                 const RenderOptions& options, const RenderOutputGradients& output_gradients,
                                 RenderBackwardResult* result) {
-  CheckInputs(cloud, camera, options);
+  render_internal::CheckRenderInputs(cloud, camera, options);
   const std::size_t pixels = static_cast<std::size_t>(camera.width) * camera.height;
   CheckGradientSize(output_gradients.rgb, 3 * pixels, "rgb");
   CheckGradientSize(output_gradients.alpha, pixels, "alpha");
@@ -494,7 +483,7 @@ void BackwardRenderer::Backward(const GaussianCloud& cloud, const PinholeCamera&
 void BackwardRenderer::VisitInformation(const GaussianCloud& cloud, const PinholeCamera& camera,
                                         const Rigid3d& cam_from_world, const RenderOptions& options,
                                         const InformationChannels& channels, const InformationVisitor& visit) {
-  CheckInputs(cloud, camera, options);
+  render_internal::CheckRenderInputs(cloud, camera, options);
   InArena(options.num_threads, [&] {
     Workspace& w = *workspace_;
     if (channels.rgb && channels.depth) w.Information<true, true>(cloud, camera, cam_from_world, options, visit);

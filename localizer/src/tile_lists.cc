@@ -7,11 +7,27 @@
 #include <array>
 #include <bit>
 #include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 #include "ugs/render/spherical_harmonics.h"
 
 namespace ugs::render_internal {
+
+void CheckRenderInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const RenderOptions& options) {
+  if (std::string error = options.Validate(); !error.empty())
+    throw std::invalid_argument("RenderOptions: " + error);
+  if (std::string error = camera.Validate(); !error.empty()) throw std::invalid_argument("camera: " + error);
+  const std::size_t n = cloud.size();
+  const std::size_t k = static_cast<std::size_t>(cloud.num_sh_coefficients());
+  if (cloud.sh_degree < 0 || cloud.sh_degree > 3 || cloud.means.size() != 3 * n ||
+      cloud.log_scales.size() != 3 * n || cloud.rotations.size() != 4 * n || cloud.sh.size() != 3 * k * n)
+    throw std::invalid_argument("GaussianCloud: inconsistent array sizes or SH degree");
+  if (n >= std::numeric_limits<uint32_t>::max())
+    throw std::invalid_argument("GaussianCloud: 2^32 Gaussians or more");
+}
 
 int UsedShDegree(const GaussianCloud& cloud, const RenderOptions& options) {
   return options.sh_degree < 0 ? cloud.sh_degree : std::min(options.sh_degree, cloud.sh_degree);

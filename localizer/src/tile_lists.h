@@ -31,6 +31,10 @@ struct DepthSortedGaussians {
   std::vector<uint32_t> source_index;  // index in the cloud
 };
 
+// Throws std::invalid_argument naming what is wrong with the options, the
+// camera or the cloud's arrays.
+void CheckRenderInputs(const GaussianCloud& cloud, const PinholeCamera& camera, const RenderOptions& options);
+
 // The SH degree the forward uses: the option clamped to the map's.
 int UsedShDegree(const GaussianCloud& cloud, const RenderOptions& options);
 
