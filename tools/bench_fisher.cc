@@ -4,6 +4,8 @@
 // same run: the ratio is what to compare across machines.
 #include <CLI/CLI.hpp>
 
+#include "bench_util.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,18 +30,6 @@ double SecondsSince(Clock::time_point start) { return std::chrono::duration<doub
 double Percentile(std::vector<double> values, double q) {
   std::sort(values.begin(), values.end());
   return values[static_cast<std::size_t>(q * (values.size() - 1) + 0.5)];
-}
-
-// cam_from_world of a camera at eye looking at target, image y along -up
-// (as tools/bench_render.cc).
-ugs::Rigid3d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
-  const Eigen::Vector3d z = (target - eye).normalized();
-  const Eigen::Vector3d x = z.cross(up).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d world_from_cam_rotation;
-  world_from_cam_rotation << x, y, z;
-  const Eigen::Matrix3d r = world_from_cam_rotation.transpose();
-  return ugs::Rigid3d(Eigen::Quaterniond(r), -r * eye);
 }
 
 // A ring of cameras around the robust (5%-95%) bounding box's centre of an
@@ -70,14 +60,9 @@ std::vector<ugs::PosedImage> RingOfViews(const ugs::GaussianCloud& cloud, int co
         centre + extent * Eigen::Vector3d(1.3 * std::sin(angle), -0.1, -1.3 * std::cos(angle));
     views[k].name = "ring_" + std::to_string(k);
     views[k].camera = camera;
-    views[k].cam_from_world = LookAt(eye, centre, Eigen::Vector3d(0, -1, 0));
+    views[k].cam_from_world = ugs::CamFromWorldLookingAt(eye, centre, Eigen::Vector3d(0, -1, 0));
   }
   return views;
-}
-
-std::string SharedDataDir() {
-  if (const char* env = std::getenv("UGS_SHARED_DATA")) return env;
-  return UGS_SHARED_DATA_DIR;
 }
 
 }  // namespace
@@ -85,7 +70,7 @@ std::string SharedDataDir() {
 int main(int argc, char** argv) {
   CLI::App app{"Benchmark the Fisher diagonal against forward renders of the same views"};
   int num_views = 100, width = 256, threads = 0;
-  std::string biker = SharedDataDir() + "/splats/playcanvas_biker.compressed.ply";
+  std::string biker = ugs::tools::SharedDataDir() + "/splats/playcanvas_biker.compressed.ply";
   std::string output = "rgb", csv;
   bool include_higher_sh = false;
   app.add_option("--views", num_views, "Views in the ring")->check(CLI::PositiveNumber);

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_util.h"
 #include "ugs/formats/map_file.h"
 #include "ugs/formats/splat_io.h"
 
@@ -46,9 +47,7 @@ double TimeIt(int repeats, Fn&& fn) {
 }
 
 std::string DefaultSplatPath() {
-  const char* env = std::getenv("UGS_SHARED_DATA");
-  const std::filesystem::path data = env ? env : UGS_SHARED_DATA_DIR;
-  return (data / "splats" / "playcanvas_biker.compressed.ply").string();
+  return (std::filesystem::path(ugs::tools::SharedDataDir()) / "splats" / "playcanvas_biker.compressed.ply").string();
 }
 
 // The cloud at SH degree sh_degree: the coefficients it has are kept, the

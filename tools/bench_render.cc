@@ -4,6 +4,8 @@
 // the same run, on the same scenes, at a small size the reference can afford.
 #include <CLI/CLI.hpp>
 
+#include "bench_util.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -37,17 +39,6 @@ double Percentile(std::vector<double> values, double q) {
   return values[static_cast<std::size_t>(q * (values.size() - 1) + 0.5)];
 }
 
-// cam_from_world of a camera at eye looking at target, image y along -up.
-Rigid3d LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
-  const Eigen::Vector3d z = (target - eye).normalized();
-  const Eigen::Vector3d x = z.cross(up).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d world_from_cam_rotation;
-  world_from_cam_rotation << x, y, z;
-  const Eigen::Matrix3d r = world_from_cam_rotation.transpose();
-  return Rigid3d(Eigen::Quaterniond(r), -r * eye);
-}
-
 // A view of an object-centric splat: from the robust bounding box's centre,
 // backed off along one horizontal axis. 3DGS captures from COLMAP have -y up.
 Rigid3d ObjectView(const GaussianCloud& cloud) {
@@ -61,7 +52,7 @@ Rigid3d ObjectView(const GaussianCloud& cloud) {
   }
   const Eigen::Vector3d centre = 0.5 * (lo + hi);
   const double extent = (hi - lo).norm();
-  return LookAt(centre + Eigen::Vector3d(0.0, -0.25 * extent, -0.9 * extent), centre, Eigen::Vector3d(0, -1, 0));
+  return ugs::CamFromWorldLookingAt(centre + Eigen::Vector3d(0.0, -0.25 * extent, -0.9 * extent), centre, Eigen::Vector3d(0, -1, 0));
 }
 
 PinholeCamera CameraOfWidth(int width, double focal_at_640) {
@@ -119,17 +110,12 @@ void BenchAgainstReference(const BenchScene& scene, int width, int threads) {
               max_diff);
 }
 
-std::string SharedDataDir() {
-  if (const char* env = std::getenv("UGS_SHARED_DATA")) return env;
-  return UGS_SHARED_DATA_DIR;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Benchmark the CPU Gaussian rasterizer (ms per frame, evaluations/s, speed-up over the reference)"};
   int repeats = 10, threads = 0, reference_width = 128;
-  std::string biker = SharedDataDir() + "/splats/playcanvas_biker.compressed.ply";
+  std::string biker = ugs::tools::SharedDataDir() + "/splats/playcanvas_biker.compressed.ply";
   app.add_option("--repeats", repeats, "Timed renders per resolution (median reported)")->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "Renderer threads (0: all cores)")->check(CLI::NonNegativeNumber);
   app.add_option("--reference-width", reference_width, "Image width of the reference comparison")

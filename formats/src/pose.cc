@@ -97,4 +97,14 @@ Eigen::Matrix4d NerfTransform(const Rigid3d& cam_from_world) {
   return WorldFromCamMatrix(cam_from_world) * GlFromCvAxes();
 }
 
+Rigid3d CamFromWorldLookingAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
+  const Eigen::Vector3d z = (target - eye).normalized();
+  const Eigen::Vector3d x = z.cross(up).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Matrix3d world_from_cam_rotation;
+  world_from_cam_rotation << x, y, z;
+  const Eigen::Matrix3d cam_from_world_rotation = world_from_cam_rotation.transpose();
+  return Rigid3d(Eigen::Quaterniond(cam_from_world_rotation), -cam_from_world_rotation * eye);
+}
+
 }  // namespace ugs

@@ -176,3 +176,20 @@ TEST(PoseTest, InvalidColmapPosesThrow) {
 
 }  // namespace
 }  // namespace ugs
+
+namespace ugs {
+namespace {
+
+TEST(PoseLookAt, CameraLooksAtTheTargetWithUpAboveTheImageCentre) {
+  const Eigen::Vector3d eye(1, 2, 3), target(-1, 0.5, 7), up(0, 0, 1);
+  const Rigid3d cam_from_world = CamFromWorldLookingAt(eye, target, up);
+  const Eigen::Vector3d target_in_cam = cam_from_world * target;
+  EXPECT_NEAR(target_in_cam.x(), 0.0, 1e-12);
+  EXPECT_NEAR(target_in_cam.y(), 0.0, 1e-12);
+  EXPECT_NEAR(target_in_cam.z(), (target - eye).norm(), 1e-12);
+  EXPECT_LT((cam_from_world * (target + up)).y(), 0.0);  // up is towards -y (image top)
+  EXPECT_NEAR((CameraCentreInWorld(cam_from_world) - eye).norm(), 0.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace ugs

@@ -34,6 +34,10 @@ struct Rigid3d {
   }
 };
 
+// The camera at eye looking at target, its image y axis along -up (OpenCV
+// axes: z forward, y down). up must not be parallel to target - eye.
+Rigid3d CamFromWorldLookingAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, const Eigen::Vector3d& up);
+
 // cam_from_world of a camera; its centre in the world is -R^T t.
 Eigen::Vector3d CameraCentreInWorld(const Rigid3d& cam_from_world);
 
