@@ -37,16 +37,7 @@ double Percentile(std::vector<double> values, double q) {
 // along y), at docs/figures/biker.camera.json's placement: 1.3 box diagonals
 // out, 0.1 diagonal above the centre (the ring's first camera is that one).
 std::vector<ugs::PosedImage> RingOfViews(const ugs::GaussianCloud& cloud, int count, int width) {
-  std::vector<double> coords[3];
-  for (std::size_t i = 0; i < cloud.size(); ++i)
-    for (int c = 0; c < 3; ++c) coords[c].push_back(cloud.means[3 * i + c]);
-  Eigen::Vector3d lo, hi;
-  for (int c = 0; c < 3; ++c) {
-    lo[c] = Percentile(coords[c], 0.05);
-    hi[c] = Percentile(coords[c], 0.95);
-  }
-  const Eigen::Vector3d centre = 0.5 * (lo + hi);
-  const double extent = (hi - lo).norm();
+  const auto [centre, extent] = ugs::tools::RobustCentreAndExtent(cloud);
   ugs::PinholeCamera camera;  // biker.camera.json's 600 px focal at 640 px, scaled
   camera.width = width;
   camera.height = width * 3 / 4;

@@ -42,16 +42,7 @@ double Percentile(std::vector<double> values, double q) {
 // A view of an object-centric splat: from the robust bounding box's centre,
 // backed off along one horizontal axis. 3DGS captures from COLMAP have -y up.
 Rigid3d ObjectView(const GaussianCloud& cloud) {
-  std::vector<double> coords[3];
-  for (std::size_t i = 0; i < cloud.size(); ++i)
-    for (int c = 0; c < 3; ++c) coords[c].push_back(cloud.means[3 * i + c]);
-  Eigen::Vector3d lo, hi;
-  for (int c = 0; c < 3; ++c) {
-    lo[c] = Percentile(coords[c], 0.05);
-    hi[c] = Percentile(coords[c], 0.95);
-  }
-  const Eigen::Vector3d centre = 0.5 * (lo + hi);
-  const double extent = (hi - lo).norm();
+  const auto [centre, extent] = ugs::tools::RobustCentreAndExtent(cloud);
   return ugs::CamFromWorldLookingAt(centre + Eigen::Vector3d(0.0, -0.25 * extent, -0.9 * extent), centre, Eigen::Vector3d(0, -1, 0));
 }
 
