@@ -27,10 +27,6 @@ using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
-double Percentile(std::vector<double> values, double q) {
-  std::sort(values.begin(), values.end());
-  return values[static_cast<std::size_t>(q * (values.size() - 1) + 0.5)];
-}
 
 // A ring of cameras around the robust (5%-95%) bounding box's centre of an
 // object-centric splat with -y up (3DGS captures from COLMAP; the biker stands
