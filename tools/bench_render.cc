@@ -56,10 +56,8 @@ PinholeCamera CameraOfWidth(int width, double focal_at_640) {
   return camera;
 }
 
-void BenchResolution(const BenchScene& scene, int width, int repeats, int threads) {
+void BenchResolution(const BenchScene& scene, int width, int repeats, const ugs::RenderOptions& options) {
   const PinholeCamera camera = CameraOfWidth(width, scene.focal_at_640);
-  ugs::RenderOptions options;
-  options.num_threads = threads;
   std::vector<double> total, preprocess, blend;
   ugs::RenderSummary summary;
   ugs::Renderer renderer;  // reused across frames, as a caller rendering many views would
@@ -79,10 +77,8 @@ void BenchResolution(const BenchScene& scene, int width, int repeats, int thread
               static_cast<double>(summary.peak_scratch_bytes) / scene.cloud.ByteSize());
 }
 
-void BenchAgainstReference(const BenchScene& scene, int width, int threads) {
+void BenchAgainstReference(const BenchScene& scene, int width, const ugs::RenderOptions& options) {
   const PinholeCamera camera = CameraOfWidth(width, scene.focal_at_640);
-  ugs::RenderOptions options;
-  options.num_threads = threads;
   auto start = Clock::now();
   const ugs::RenderResult reference = ugs::testing::ReferenceRender(scene.cloud, camera, scene.cam_from_world, options);
   const double reference_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
@@ -112,6 +108,8 @@ int main(int argc, char** argv) {
   app.add_option("--reference-width", reference_width, "Image width of the reference comparison")
       ->check(CLI::PositiveNumber);
   app.add_option("--biker", biker, "The biker splat (skipped when absent)");
+  bool opacity_aware = false;
+  app.add_flag("--opacity-aware", opacity_aware, "gsplat's opacity-aware footprint instead of INRIA's 3 sigma");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -133,15 +131,18 @@ int main(int argc, char** argv) {
       scenes.push_back(std::move(scene));
     }
 
-    std::printf("threads: %d (0 = all)\n", threads);
+    ugs::RenderOptions options;
+    options.num_threads = threads;
+    if (opacity_aware) options.extent = ugs::FootprintExtent::kOpacityAware;
+    std::printf("threads: %d (0 = all), footprint: %s\n", threads, opacity_aware ? "opacity-aware" : "3 sigma");
     std::printf("%-10s %-9s %9s %10s %8s %9s %10s %9s %10s %9s\n", "scene", "size", "total_ms", "preprocess",
                 "blend", "visible", "tile_pairs", "eval/px", "Meval/s", "mem/map");
     for (const BenchScene& scene : scenes) {
       std::printf("%-10s %zu Gaussians, %.1f MB of parameters\n", scene.name.c_str(), scene.cloud.size(),
                   scene.cloud.ByteSize() / 1e6);
-      for (int width : {640, 512, 256}) BenchResolution(scene, width, repeats, threads);
+      for (int width : {640, 512, 256}) BenchResolution(scene, width, repeats, options);
     }
-    for (const BenchScene& scene : scenes) BenchAgainstReference(scene, reference_width, threads);
+    for (const BenchScene& scene : scenes) BenchAgainstReference(scene, reference_width, options);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ugs-bench-render: %s\n", e.what());
     return 1;
