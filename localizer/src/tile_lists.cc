@@ -44,7 +44,7 @@ void ForwardColour(const GaussianCloud& cloud, std::size_t i, const ProjectionCa
 
 std::size_t ViewLists::Bytes() const {
   const auto bytes = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  return bytes(projected) + bytes(visible) + bytes(depth_keys) + bytes(order) + bytes(keys_tmp) + bytes(order_tmp) +
+  return bytes(staging) + bytes(visible) + bytes(depth_keys) + bytes(order) + bytes(keys_tmp) + bytes(order_tmp) +
          bytes(chunk_counts) + bytes(sorted.gaussians) + bytes(sorted.source_index) + bytes(lists.offsets) +
          bytes(lists.entries) + bytes(lists.slot_offsets) + bytes(lists.slots);
 }
@@ -82,35 +82,37 @@ void RadixSortByKey(std::vector<uint32_t>& keys, std::vector<uint32_t>& values, 
 // Projects every Gaussian, then keeps the visible ones sorted front to back.
 void ProjectAndSort(const GaussianCloud& cloud, const RenderOptions& options, ViewLists* view) {
   const std::size_t n = cloud.size();
-  view->projected.resize(n);
+  const int sh_degree = UsedShDegree(cloud, options);
+  view->staging.resize(n);
   view->visible.resize(n);
+  // The colour is evaluated here, reading the cloud in order, so that the
+  // depth-ordered gather below reads one record per Gaussian, not three.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const auto& range) {
-    for (std::size_t i = range.begin(); i != range.end(); ++i)
-      view->visible[i] = ProjectGaussian(cloud, i, view->camera, options, &view->projected[i]);
+    for (std::size_t i = range.begin(); i != range.end(); ++i) {
+      ProjectedGaussian p;
+      view->visible[i] = ProjectGaussian(cloud, i, view->camera, options, &p);
+      if (!view->visible[i]) continue;
+      BlendGaussian& g = view->staging[i];
+      g = {p.mean_x, p.mean_y, p.conic_a, p.conic_b, p.conic_c, p.opacity, p.depth, {0, 0, 0},
+           p.x_min, p.x_max, p.y_min, p.y_max};
+      ForwardColour(cloud, i, view->camera, sh_degree, g.rgb);
+    }
   });
 
   view->depth_keys.clear();
   view->order.clear();
   for (std::size_t i = 0; i < n; ++i) {
     if (!view->visible[i]) continue;
-    view->depth_keys.push_back(std::bit_cast<uint32_t>(view->projected[i].depth));
+    view->depth_keys.push_back(std::bit_cast<uint32_t>(view->staging[i].depth));
     view->order.push_back(static_cast<uint32_t>(i));
   }
   RadixSortByKey(view->depth_keys, view->order, view->keys_tmp, view->order_tmp);
 
-  const int sh_degree = UsedShDegree(cloud, options);
   DepthSortedGaussians& sorted = view->sorted;
   sorted.gaussians.resize(view->order.size());
   sorted.source_index.assign(view->order.begin(), view->order.end());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, view->order.size(), 2048), [&](const auto& range) {
-    for (std::size_t s = range.begin(); s != range.end(); ++s) {
-      const uint32_t i = view->order[s];
-      const ProjectedGaussian& p = view->projected[i];
-      BlendGaussian& g = sorted.gaussians[s];
-      g = {p.mean_x, p.mean_y, p.conic_a, p.conic_b, p.conic_c, p.opacity, p.depth, {0, 0, 0},
-           p.x_min, p.x_max, p.y_min, p.y_max};
-      ForwardColour(cloud, i, view->camera, sh_degree, g.rgb);
-    }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, view->order.size(), 4096), [&](const auto& range) {
+    for (std::size_t s = range.begin(); s != range.end(); ++s) sorted.gaussians[s] = view->staging[view->order[s]];
   });
 }
 

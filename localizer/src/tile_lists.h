@@ -61,7 +61,7 @@ struct ViewLists {
   ProjectionCamera camera;
   DepthSortedGaussians sorted;
   TileLists lists;
-  std::vector<ProjectedGaussian> projected;  // per cloud Gaussian
+  std::vector<BlendGaussian> staging;  // per cloud Gaussian, valid where visible
   std::vector<uint8_t> visible;
   std::vector<uint32_t> depth_keys, order, keys_tmp, order_tmp;
   std::vector<std::size_t> chunk_counts;  // [binning chunk][tile]
