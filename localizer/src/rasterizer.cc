@@ -9,6 +9,7 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <utility>
@@ -59,7 +60,10 @@ struct Renderer::Workspace {
 
 namespace {
 
-// Per-pixel accumulators of one tile, lane = (y - y0) * 16 + (x - x0).
+// Per-pixel accumulators of one tile, stored as two half-tiles of 8 columns:
+// lane = (x / 8) * 128 + y * 8 + x % 8 (tile-relative x, y). Two rows of a
+// half-tile are one contiguous Float16, so a Gaussian no wider than 8
+// columns blends two rows per vector operation.
 struct alignas(64) TileState {
   float transmittance[kTilePixels];
   float weight_sum[kTilePixels];
@@ -71,26 +75,45 @@ struct alignas(64) TileState {
   float weight[kTilePixels];  // the current Gaussian's w = alpha T (for extras)
 };
 
+constexpr int kHalfWidth = kTileSize / 2;
+constexpr int kHalfPixels = kTilePixels / 2;
+inline int Lane(int x, int y) { return (x / kHalfWidth) * kHalfPixels + y * kHalfWidth + x % kHalfWidth; }
+
+// Unaligned: a two-row vector starts at any multiple of 8 floats.
 template <typename F>
-inline F Load(const float* p) { return *reinterpret_cast<const F*>(p); }
+inline F Load(const float* p) {
+  F v;
+  std::memcpy(&v, p, sizeof(F));
+  return v;
+}
 template <typename F>
-inline void Store(float* p, F v) { *reinterpret_cast<F*>(p) = v; }
+inline void Store(float* p, F v) { std::memcpy(p, &v, sizeof(F)); }
+
+// Tile-relative column and row offsets of the lanes of one vector starting
+// at a half-tile row: 8 lanes cover one row, 16 lanes two rows.
 template <typename I>
-inline I Iota() {
+inline I ColumnOffsets() {
   I v{};
-  for (int k = 0; k < static_cast<int>(sizeof(I) / sizeof(int32_t)); ++k) v[k] = k;
+  for (int k = 0; k < static_cast<int>(sizeof(I) / sizeof(int32_t)); ++k) v[k] = k % kHalfWidth;
+  return v;
+}
+template <typename I>
+inline I RowOffsets() {
+  I v{};
+  for (int k = 0; k < static_cast<int>(sizeof(I) / sizeof(int32_t)); ++k) v[k] = k / kHalfWidth;
   return v;
 }
 
-// Blends one Gaussian into the lanes [lane0, lane0 + width(F)) of one tile
-// row whose first column is x_first: the reference's per-pixel rule (skip
-// below 1/255, stop before T < 1e-4), branch-free with masks.
+// Blends one Gaussian into the lanes [lane0, lane0 + width(F)): columns
+// x_first.. of rows y_first.. (one row for Float8, two for Float16), with
+// the reference's per-pixel rule (skip below 1/255, stop before T < 1e-4),
+// branch-free with masks. The caller passes rows inside the footprint only.
 template <typename F, bool kWithWeights>
-void BlendLanes(const BlendGaussian& g, int x_first, int y, TileState& s, int lane0) {
+void BlendLanes(const BlendGaussian& g, int x_first, int y_first, TileState& s, int lane0) {
   using I = simd::IntOf<F>;
-  const I lane_x = Iota<I>() + x_first;
+  const I lane_x = ColumnOffsets<I>() + x_first;
   const F dx = g.mean_x - __builtin_convertvector(lane_x, F);
-  const float dy = g.mean_y - static_cast<float>(y);
+  const F dy = g.mean_y - __builtin_convertvector(RowOffsets<I>() + y_first, F);
   const F alpha = GaussianAlpha(g.opacity, GaussianPower(g.conic_a, g.conic_b, g.conic_c, dx, dy));
   const F active = Load<F>(s.active + lane0);
   const I live = (lane_x >= g.x_min) & (lane_x <= g.x_max) & (alpha >= kMinAlpha) & (active != 0.0f);
@@ -111,26 +134,24 @@ void BlendLanes(const BlendGaussian& g, int x_first, int y, TileState& s, int la
   if constexpr (kWithWeights) Store(s.weight + lane0, w);
 }
 
-// The narrowest aligned lane segment (4, 8 or 16) of a tile row that holds
-// the columns [first, last] (tile-relative).
-struct Segment {
-  int offset;
-  int width;
-};
-Segment NarrowestSegment(int first, int last) {
-  if (first / 4 == last / 4) return {first / 4 * 4, 4};
-  if (first / 8 == last / 8) return {first / 8 * 8, 8};
-  return {0, 16};
-}
-
-template <bool kWithWeights>
-void BlendSegment(const BlendGaussian& g, int x0, int y, TileState& s, int row_lane0, Segment segment) {
-  const int lane0 = row_lane0 + segment.offset;
-  const int x_first = x0 + segment.offset;
-  switch (segment.width) {
-    case 4: BlendLanes<Float4, kWithWeights>(g, x_first, y, s, lane0); break;
-    case 8: BlendLanes<Float8, kWithWeights>(g, x_first, y, s, lane0); break;
-    default: BlendLanes<Float16, kWithWeights>(g, x_first, y, s, lane0); break;
+// Blends a Gaussian over its footprint in one tile: in each half-tile its
+// columns [first, last] touch, two rows per Float16 and a last odd row as
+// Float8. after(lane0, width) runs after each vector (the extras pass).
+template <bool kWithWeights, typename After>
+void BlendFootprint(const BlendGaussian& g, int x0, int y0, int first, int last, int row_begin, int row_end,
+                    TileState& s, After&& after) {
+  for (int half = first / kHalfWidth; half <= last / kHalfWidth; ++half) {
+    const int x_first = x0 + half * kHalfWidth;
+    for (int y = row_begin; y <= row_end; y += 2) {
+      const int lane0 = half * kHalfPixels + (y - y0) * kHalfWidth;
+      if (y < row_end) {
+        BlendLanes<Float16, kWithWeights>(g, x_first, y, s, lane0);
+        after(lane0, 16);
+      } else {
+        BlendLanes<Float8, kWithWeights>(g, x_first, y, s, lane0);
+        after(lane0, 8);
+      }
+    }
   }
 }
 
@@ -156,14 +177,14 @@ void InitTile(int width_in_image, int height_in_image, TileState& s) {
                         s.contributors, s.weight, s.active})
     std::fill(buffer, buffer + kTilePixels, 0.0f);
   for (int y = 0; y < height_in_image; ++y)
-    std::fill(s.active + y * kTileSize, s.active + y * kTileSize + width_in_image, 1.0f);
+    for (int x = 0; x < width_in_image; ++x) s.active[Lane(x, y)] = 1.0f;
 }
 
 void WriteTile(const TileState& s, const std::vector<float>& extra_sums, int num_extra, int x0, int y0, int x1,
                int y1, const RenderOptions& options, RenderResult& out) {
   for (int y = y0; y < y1; ++y) {
     for (int x = x0; x < x1; ++x) {
-      const int lane = (y - y0) * kTileSize + (x - x0);
+      const int lane = Lane(x - x0, y - y0);
       const std::size_t p = static_cast<std::size_t>(y) * out.width + x;
       const float t = s.transmittance[lane];
       for (int c = 0; c < 3; ++c) out.rgb[3 * p + c] = s.colour[c][lane] + t * options.background[c];
@@ -208,17 +229,14 @@ std::size_t BlendTile(const TileJob& job, int tx, int ty, RenderResult& out) {
     const int row_begin = std::max(g.y_min, y0), row_end = std::min(g.y_max, y1 - 1);
     const int first = std::max(g.x_min, x0) - x0, last = std::min(g.x_max, x1 - 1) - x0;
     evaluations += static_cast<std::size_t>(last - first + 1) * (row_end - row_begin + 1);
-    const Segment segment = NarrowestSegment(first, last);
     if (num_extra == 0) {
-      for (int y = row_begin; y <= row_end; ++y) BlendSegment<false>(g, x0, y, s, (y - y0) * kTileSize, segment);
+      BlendFootprint<false>(g, x0, y0, first, last, row_begin, row_end, s, [](int, int) {});
       continue;
     }
     const float* values = job.extra.values + static_cast<std::size_t>(job.source_index[index]) * num_extra;
-    for (int y = row_begin; y <= row_end; ++y) {
-      const int row_lane0 = (y - y0) * kTileSize;
-      BlendSegment<true>(g, x0, y, s, row_lane0, segment);
-      AccumulateExtras(values, num_extra, row_lane0 + segment.offset, segment.width, s, extra_sums);
-    }
+    BlendFootprint<true>(g, x0, y0, first, last, row_begin, row_end, s, [&](int lane0, int width) {
+      AccumulateExtras(values, num_extra, lane0, width, s, extra_sums);
+    });
   }
   WriteTile(s, extra_sums, num_extra, x0, y0, x1, y1, job.options, out);
   return evaluations;

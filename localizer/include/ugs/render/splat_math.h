@@ -73,8 +73,8 @@ inline F ExpNonPositive(F x) {
 
 // Exponent of the 2D Gaussian at offset (dx, dy) = mean - pixel, with the
 // conic (inverse 2D covariance) (a, b, c): -0.5 (a dx^2 + c dy^2) - b dx dy.
-template <typename F>
-inline F GaussianPower(float conic_a, float conic_b, float conic_c, F dx, float dy) {
+template <typename F, typename G>
+inline F GaussianPower(float conic_a, float conic_b, float conic_c, F dx, G dy) {
   return -0.5f * (conic_a * dx * dx + conic_c * dy * dy) - conic_b * dx * dy;
 }
 
