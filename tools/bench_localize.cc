@@ -72,6 +72,8 @@ int main(int argc, char** argv) {
   app.add_flag("--particles", particle_sweep, "Also the default with 2, 4, 8 and 16 particles");
   app.add_flag("--flat", uniform_uncertainty, "Localize against the map without its baked uncertainty");
   app.add_option("--max-queries", max_queries, "Use only the first N query views (0: all)");
+  std::string views_text;
+  app.add_option("--views", views_text, "Use only these query views (comma-separated indices, e.g. 17,18,19)");
   app.add_flag("--verbose", verbose, "Also each configuration's eval table (worst queries, failure reasons)");
   app.add_option("--threads", threads, "Threads (0: all cores)");
   app.add_option("--seed", seed, "Seed of the scene, the draws and the localizer")->capture_default_str();
@@ -127,7 +129,18 @@ int main(int argc, char** argv) {
   ugs::Renderer renderer;
   const int num_views = max_queries > 0 ? std::min<int>(max_queries, scene.query_views.images.size())
                                         : int(scene.query_views.images.size());
-  for (int v = 0; v < num_views; ++v) {
+  std::vector<int> view_indices;
+  for (const std::string& item : Split(views_text)) {
+    const int v = std::atoi(item.c_str());
+    if (v < 0 || v >= num_views || std::to_string(v) != item) {
+      std::fprintf(stderr, "--views: '%s' is not a query view index in [0, %d)\n", item.c_str(), num_views);
+      return 2;
+    }
+    view_indices.push_back(v);
+  }
+  if (view_indices.empty())
+    for (int v = 0; v < num_views; ++v) view_indices.push_back(v);
+  for (int v : view_indices) {
     const ugs::PosedImage& view = scene.query_views.images[v];
     ugs::RenderResult render;
     renderer.Render(scene.clean, camera, view.cam_from_world, ugs::SynthRenderOptions(scene_options), {}, &render);
@@ -176,7 +189,8 @@ int main(int argc, char** argv) {
   }
 
   std::vector<std::pair<std::string, ugs::EvalReport>> reports;
-  std::printf("\n%zu queries (%d views x %d draws), %d threads\n", queries.size(), num_views, draws, threads);
+  std::printf("\n%zu queries (%zu views x %d draws), %d threads\n", queries.size(), view_indices.size(), draws,
+              threads);
   for (Variant& variant : variants) {
     variant.options.seed = seed;
     variant.options.num_threads = threads;

@@ -68,7 +68,10 @@ std::string Number(double v, int digits) {
 
 int main(int argc, char** argv) {
   CLI::App app{"Robust absolute pose: OpenCV's solvePnPRansac against ours on synthetic problems"};
+  // OpenCV at GS-CPR's 2000 iterations (the baselines of ../shared/docs/
+  // pnp-baselines.md); ours at its own default cap (the stopping rule decides).
   int problems = 50, n = 500, max_iterations = 2000;
+  int our_max_iterations = ugs::UpnpRansacOptions{}.max_iterations;
   std::uint64_t seed = 0;
   double threshold = 2.0;
   std::string outliers_text = "0.5,0.85", variants_text = "clean,depth-err";
@@ -81,7 +84,12 @@ int main(int argc, char** argv) {
   app.add_option("--outliers", outliers_text, "Outlier ratios, comma separated");
   app.add_option("--variants", variants_text, "clean and/or depth-err, comma separated");
   app.add_option("--threshold", threshold, "Inlier threshold (px)")->check(CLI::PositiveNumber);
-  app.add_option("--max-iterations", max_iterations, "RANSAC iterations at most")->check(CLI::PositiveNumber);
+  app.add_option("--max-iterations", max_iterations, "OpenCV's RANSAC iterations at most")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--our-max-iterations", our_max_iterations, "Our RANSAC iterations at most (a cap; see docs/pnp.md)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_flag("--markdown", markdown, "Markdown tables");
   app.add_flag("--extra", extra, "Also our design variants (scoring, LO, refinement weighting)");
   app.add_flag("--skip-slow", skip_slow, "Leave out cv EPNP and cv USAC_MAGSAC (the slowest)");
@@ -128,7 +136,7 @@ int main(int argc, char** argv) {
     estimators.push_back({"ours " + name, true, [=](const ugs::SyntheticPnpProblem& p) {
                             ugs::UpnpRansacOptions o;
                             o.max_reprojection_error = threshold;
-                            o.max_iterations = max_iterations;
+                            o.max_iterations = our_max_iterations;
                             configure(&o);
                             return ugs::EstimateAbsolutePoseUpnp(p.camera, p.correspondences, o);
                           }});
@@ -161,9 +169,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "--filter %s: no estimator left\n", filter.c_str());
     return 2;
   }
-  std::printf("ugs-bench-pnp: %d problems per row, N = %d, seed %llu, threshold %.2f px, at most %d iterations, "
-              "confidence 0.99, single-threaded\n",
-              problems, n, static_cast<unsigned long long>(seed), threshold, max_iterations);
+  std::printf("ugs-bench-pnp: %d problems per row, N = %d, seed %llu, threshold %.2f px, at most %d iterations "
+              "(OpenCV) and %d (ours), confidence 0.99, single-threaded\n",
+              problems, n, static_cast<unsigned long long>(seed), threshold, max_iterations, our_max_iterations);
   std::printf("camera 640x480, f 525; inliers 1 px noise at depths 1-4 m; failure: rotation > 5 deg, centre > 25 cm "
               "or no pose; translation = camera-centre error\n\n");
   const char* header =

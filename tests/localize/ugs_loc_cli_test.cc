@@ -79,7 +79,7 @@ fs::path* UgsLocCli::work_ = nullptr;
 TEST_F(UgsLocCli, LocalizesAQueryFileAndEvaluatesIt) {
   const ProgramRun run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " +
                              Path("results.json") + " --out-txt " + Path("results.txt") +
-                             " --config gscpr --seed 1",
+                             " --trace " + Path("trace.json") + " --config gscpr --seed 1",
                          *work_);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_NE(run.err.find("[4/4] missing: failed"), std::string::npos) << run.err;
@@ -94,6 +94,17 @@ TEST_F(UgsLocCli, LocalizesAQueryFileAndEvaluatesIt) {
   int lines = 0;
   while (std::getline(txt, line)) ++lines;
   EXPECT_EQ(lines, 4);
+  // The trace: every query, gscpr's one particle each (none for the query
+  // whose image is missing).
+  const nlohmann::json trace = nlohmann::json::parse(ReadText(*work_ / "trace.json"));
+  EXPECT_EQ(trace["format"], "ugs-trace");
+  ASSERT_EQ(trace["queries"].size(), 4u);
+  const nlohmann::json& first = trace["queries"][0];
+  EXPECT_EQ(first["name"], results.results[0].name);
+  ASSERT_EQ(first["particles"].size(), 1u);
+  EXPECT_TRUE(first["particles"][0]["solved"].get<bool>());
+  EXPECT_EQ(first["particles"][0]["num_inliers"].get<int>(), results.results[0].num_inliers);
+  EXPECT_TRUE(trace["queries"][3]["particles"].empty());
 
   const ProgramRun eval = RunLoc("eval --results " + Path("results.json") + " --queries " + Path("queries.json") +
                               " --json " + Path("eval.json"),
@@ -120,6 +131,19 @@ TEST_F(UgsLocCli, BadInputIsAOneLineErrorNamingTheProblem) {
                *work_);
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("no_such_map.ply"), std::string::npos) << run.err;
+
+  run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " + Path("r.json") +
+                   " --trace " + Path("no_such_dir/trace.json"),
+               *work_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("no_such_dir/trace.json"), std::string::npos) << run.err;
+  EXPECT_FALSE(fs::exists(*work_ / "r.json"));
+
+  run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " + Path("r.json") +
+                   " --photometric maybe",
+               *work_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("--photometric"), std::string::npos) << run.err;
 
   run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " + Path("r.json") +
                    " --config fastest",

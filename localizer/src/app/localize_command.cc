@@ -1,9 +1,11 @@
 #include "localize_command.h"
 
 #include <chrono>
+#include <fstream>
 #include <cstdio>
 #include <iomanip>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "ugs/formats/image.h"
@@ -19,6 +21,9 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   app->add_option("--queries", o->queries_path, "Q.json: queries with images, cameras and priors (docs/queries.md)");
   app->add_option("--out", o->out_path, "R.json to write");
   app->add_option("--out-txt", o->out_txt_path, "Also write the benchmark text format: name qw qx qy qz tx ty tz");
+  app->add_option("--trace", o->trace_path,
+                  "Also write every particle of every iteration (start and refined pose, matches, inliers, "
+                  "score, weight, failure) as JSON, for diagnostics");
   std::string names;
   for (const std::string& n : LocalizeConfigNames()) names += (names.empty() ? "" : ", ") + n;
   app->add_option("--config", o->config, "Named configuration: " + names)->capture_default_str();
@@ -29,6 +34,9 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   app->add_option("--feature", o->feature, "Features: rootsift, sift, orb, akaze")->capture_default_str();
   app->add_option("--uncertainty", o->uncertainty, "Uncertainty compositing: paper (Eq. 7) or released")
       ->capture_default_str();
+  app->add_option("--photometric", o->photometric,
+                  "Photometric fallback where matching falls short: config (the config's choice), on, off")
+      ->capture_default_str();
   app->add_flag("--quiet", o->quiet, "No per-query progress lines");
 }
 
@@ -38,6 +46,39 @@ double StageMs(const LocalizeResult& r, const std::string& stage) {
   for (const StageTime& s : r.stage_times)
     if (s.stage == stage) return s.ms;
   return 0;
+}
+
+nlohmann::json PoseJson(const Rigid3d& cam_from_world) {
+  const Eigen::Quaterniond& q = cam_from_world.rotation;
+  const Eigen::Vector3d& t = cam_from_world.translation;
+  return {{"qvec", {q.w(), q.x(), q.y(), q.z()}}, {"tvec", {t.x(), t.y(), t.z()}}};
+}
+
+nlohmann::json TraceJson(const std::string& name, const LocalizeResult& r) {
+  nlohmann::json particles = nlohmann::json::array();
+  for (const ParticleTrace& p : r.particles)
+    particles.push_back({{"iteration", p.iteration},
+                         {"particle", p.particle},
+                         {"prior_index", p.prior_index},
+                         {"start_cam_from_world", PoseJson(p.start_cam_from_world)},
+                         {"refined_cam_from_world", PoseJson(p.refined_cam_from_world)},
+                         {"solved", p.solved},
+                         {"failure", p.failure},
+                         {"num_matches", p.num_matches},
+                         {"num_lifted", p.num_lifted},
+                         {"num_inliers", p.num_inliers},
+                         {"score", p.score},
+                         {"weight", p.weight}});
+  return {{"name", name}, {"status", QueryStatusName(r.status)}, {"reason", r.reason}, {"particles", particles}};
+}
+
+// Opened before the run, so that a bad path fails in a second, not after it.
+std::ofstream OpenTrace(const std::string& path) {
+  std::ofstream out;
+  if (path.empty()) return out;
+  out.open(path);
+  if (!out) throw std::runtime_error(path + ": cannot open the --trace file for writing");
+  return out;
 }
 
 }  // namespace
@@ -55,7 +96,13 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   FeatureOptions features;
   features.type = ParseFeatureType(o.feature);
 
+  if (o.photometric == "on") options.photometric_fallback = true;
+  else if (o.photometric == "off") options.photometric_fallback = false;
+  else if (o.photometric != "config")
+    throw std::invalid_argument("--photometric must be config, on or off, got \"" + o.photometric + "\"");
+
   const QuerySet queries = ReadQueries(o.queries_path);
+  std::ofstream trace_file = OpenTrace(o.trace_path);
   const auto start = std::chrono::steady_clock::now();
   const Localizer localizer =
       Localizer::FromFile(o.map_path, std::shared_ptr<const Matcher>(MakeFeatureMatcher(features, {})));
@@ -70,6 +117,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   results.seed = o.seed;
   results.threads = o.threads;
   int counts[3] = {0, 0, 0};
+  nlohmann::json trace = {{"format", "ugs-trace"}, {"version", 1}, {"queries", nlohmann::json::array()}};
   for (std::size_t q = 0; q < queries.queries.size(); ++q) {
     const Query& query = queries.queries[q];
     std::vector<Rigid3d> priors;
@@ -95,6 +143,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
     out.prior_index = r.prior_index;
     out.score = r.score;
     results.results.push_back(out);
+    if (!o.trace_path.empty()) trace["queries"].push_back(TraceJson(query.name, r));
     ++counts[int(r.status)];
     if (!o.quiet) {
       std::ostringstream line;
@@ -108,6 +157,10 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   results.total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   WriteResults(o.out_path, results);
   if (!o.out_txt_path.empty()) WriteBenchmarkTxt(o.out_txt_path, results);
+  if (trace_file.is_open()) {
+    trace_file << trace.dump(1) << "\n";
+    if (!trace_file) throw std::runtime_error(o.trace_path + ": cannot write the --trace file");
+  }
   std::cout << "ugs-loc: " << results.results.size() << " queries in " << std::fixed << std::setprecision(1)
             << results.total_seconds << " s: " << counts[int(QueryStatus::kOk)] << " ok, "
             << counts[int(QueryStatus::kLowConfidence)] << " low_confidence, " << counts[int(QueryStatus::kFailed)]

@@ -14,6 +14,7 @@ struct LocalizeCommandOptions {
   std::string queries_path;
   std::string out_path;
   std::string out_txt_path;
+  std::string trace_path;  // per-particle diagnostics (JSON); empty: none
   std::string config = "default";
   int particles = 0;   // 0: the config's
   int iterations = 0;  // 0: the config's
@@ -21,6 +22,7 @@ struct LocalizeCommandOptions {
   int threads = 0;
   std::string feature = "rootsift";
   std::string uncertainty = "paper";
+  std::string photometric = "config";  // config, on or off
   bool quiet = false;
 };
 

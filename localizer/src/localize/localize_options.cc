@@ -62,6 +62,7 @@ std::string LocalizeOptions::Validate() const {
   if (std::string e = upnp.Validate(); !e.empty()) return "upnp: " + e;
   if (std::string e = opencv.Validate(); !e.empty()) return "opencv: " + e;
   if (std::string e = render.Validate(); !e.empty()) return "render: " + e;
+  if (std::string e = photometric.Validate(); !e.empty()) return "photometric: " + e;
   return {};
 }
 
@@ -153,6 +154,7 @@ LocalizeOptions Default(int iterations) {
   o.final_pose = FinalPose::kBestParticle;
   o.lifting.depth = LiftingDepth::kMedian;
   o.lifting.min_alpha = 0.5;
+  o.photometric_fallback = true;
   return o;
 }
 

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <map>
 #include <mutex>
 #include <numeric>
@@ -16,6 +17,7 @@
 #include "ugs/formats/splat_io.h"
 #include "ugs/localize/correspondences.h"
 #include "ugs/localize/particles.h"
+#include "ugs/localize/photometric_alignment.h"
 #include "ugs/localize/ssim.h"
 #include "ugs/render/uncertainty_render.h"
 
@@ -123,6 +125,11 @@ struct Localizer::Impl {
 
   bool has_uncertainty() const { return !map.uncertainty.empty(); }
 
+  // The photometric fallback from result->cam_from_world: adopts the aligned
+  // pose when it raises the ZNCC enough (true); says which in result->reason.
+  bool PhotometricFallback(const Image& undistorted, const PinholeCamera& pinhole, const LocalizeOptions& options,
+                           tbb::task_arena& arena, LocalizeResult* result);
+
   ParticleOutcome RunParticle(const QueryLevel& level, const Rigid3d& start, const IterationOptions& it,
                               const LocalizeOptions& options, int render_threads, uint64_t stream_seed);
 };
@@ -212,6 +219,34 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
   return out;
 }
 
+bool Localizer::Impl::PhotometricFallback(const Image& undistorted, const PinholeCamera& pinhole,
+                                          const LocalizeOptions& options, tbb::task_arena& arena,
+                                          LocalizeResult* result) {
+  const auto start = Clock::now();
+  PhotometricAlignmentOptions o = options.photometric;
+  o.render = options.render;
+  o.render.num_threads = options.num_threads;
+  std::unique_ptr<Renderer> renderer = Borrow();
+  PhotometricAlignmentSummary summary;
+  arena.execute(
+      [&] { summary = AlignPhotometric(*renderer, map.gaussians, pinhole, undistorted, result->cam_from_world, o); });
+  Return(std::move(renderer));
+  result->stage_times.push_back({"photometric", MsSince(start)});
+  std::ostringstream note;
+  note << std::setprecision(3);
+  const bool adopted = summary.success;
+  if (adopted) {
+    result->cam_from_world = summary.cam_from_world;
+    result->covariance_valid = false;  // the PnP's covariance was of another pose
+    note << "pose from photometric alignment (ZNCC " << summary.initial_zncc << " -> " << summary.final_zncc << ", "
+         << summary.num_renders << " renders of " << summary.num_gaussians << " Gaussians)";
+  } else {
+    note << "photometric alignment not kept (" << summary.failure_reason << ")";
+  }
+  result->reason += (result->reason.empty() ? "" : "; ") + note.str();
+  return adopted;
+}
+
 Localizer::Localizer(UncertaintyMap map, std::shared_ptr<const Matcher> matcher) : impl_(std::make_unique<Impl>()) {
   if (!map.uncertainty.empty() && map.uncertainty.size() != map.gaussians.size())
     throw std::invalid_argument("Localizer: " + std::to_string(map.uncertainty.size()) + " uncertainty values for " +
@@ -297,6 +332,12 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   const int render_threads = num_particles == 1 ? options.num_threads : 1;
   StageMs stage_sum;
   std::vector<ParticleOutcome> outcomes;
+  // The latest iteration in which some particle found a pose: when a finer
+  // iteration finds none (the map's errors exceed its threshold in pixels,
+  // or its perturbations left the basin), its coarser estimate is still far
+  // better than the prior.
+  std::vector<ParticleOutcome> solved_outcomes;
+  int solved_iteration = -1;
   for (std::size_t n = 0; n < options.iterations.size(); ++n) {
     const IterationOptions& it = options.iterations[n];
     const QueryLevel& level = levels.at(it.width == 0 ? camera.width : std::min(it.width, camera.width));
@@ -326,6 +367,8 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
       stage_sum.score += o.ms.score;
       result.particles.push_back(o.trace);
     }
+    if (std::any_of(outcomes.begin(), outcomes.end(), [](const ParticleOutcome& o) { return o.trace.solved; }))
+      solved_outcomes = outcomes, solved_iteration = int(n);
     if (n + 1 == options.iterations.size()) break;
 
     // Resample and perturb for the next iteration; the best particle enters
@@ -355,17 +398,34 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   result.stage_times.push_back({"pnp", stage_sum.pnp});
   result.stage_times.push_back({"score", stage_sum.score});
 
-  // The final pose from the last iteration's solved particles.
+  // The final pose from the solved particles of the last iteration, or of
+  // the latest one that had any.
+  std::string last_failure;
+  {
+    std::map<std::string, int> reasons;
+    for (const ParticleOutcome& o : outcomes)
+      if (!o.trace.solved) ++reasons[o.trace.failure];
+    if (!reasons.empty())
+      last_failure = std::max_element(reasons.begin(), reasons.end(), [](const auto& a, const auto& b) {
+                       return a.second < b.second;
+                     })->first;
+  }
+  if (solved_iteration < 0) {
+    const std::string reason =
+        "no particle found a pose (" + std::to_string(num_particles) + " tried): " + last_failure;
+    if (!options.photometric_fallback) return fail(reason);
+    result.reason = reason;
+    // Adopted, the aligned pose is an estimate without PnP evidence.
+    const bool adopted = impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
+    result.status = adopted ? QueryStatus::kLowConfidence : QueryStatus::kFailed;
+    result.stage_times.push_back({"total", MsSince(total_start)});
+    return result;
+  }
+  const bool fell_back = solved_iteration + 1 != int(options.iterations.size());
+  outcomes = std::move(solved_outcomes);
   std::vector<int> solved;
   for (int m = 0; m < num_particles; ++m)
     if (outcomes[m].trace.solved) solved.push_back(m);
-  if (solved.empty()) {
-    std::map<std::string, int> reasons;
-    for (const ParticleOutcome& o : outcomes) ++reasons[o.trace.failure];
-    const auto most = std::max_element(reasons.begin(), reasons.end(),
-                                       [](const auto& a, const auto& b) { return a.second < b.second; });
-    return fail("no particle found a pose (" + std::to_string(num_particles) + " tried): " + most->first);
-  }
   int best = solved.front();
   for (int m : solved)
     if (outcomes[m].trace.score > outcomes[best].trace.score) best = m;
@@ -400,9 +460,17 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   } else if (rotation_sigma_deg > options.ok_max_rotation_sigma_deg) {
     why << "rotation sigma " << rotation_sigma_deg << " deg exceeds " << options.ok_max_rotation_sigma_deg;
   }
+  if (fell_back) {
+    // A finer iteration that finds nothing is evidence against the pose.
+    if (!why.str().empty()) why << "; ";
+    why << "iteration " << options.iterations.size() << " found no pose (" << last_failure << "), the pose is iteration "
+        << solved_iteration + 1 << "'s";
+  }
   result.reason = why.str();
-  if (!dropped.empty()) result.reason += (result.reason.empty() ? "" : "; ") + dropped;
   result.status = why.str().empty() ? QueryStatus::kOk : QueryStatus::kLowConfidence;
+  if (result.status != QueryStatus::kOk && options.photometric_fallback)
+    impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
+  if (!dropped.empty()) result.reason += (result.reason.empty() ? "" : "; ") + dropped;
   result.stage_times.push_back({"total", MsSince(total_start)});
   return result;
 }

@@ -1,27 +1,13 @@
 #include "ugs/localize/ssim.h"
 
+#include "grey.h"
+
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 #include <string>
 
 namespace ugs {
-namespace {
-
-cv::Mat Grey(const Image& image) {
-  cv::Mat grey(image.height, image.width, CV_32F);
-  for (int y = 0; y < image.height; ++y)
-    for (int x = 0; x < image.width; ++x) {
-      if (image.channels >= 3) {
-        grey.at<float>(y, x) =
-            0.299f * image.at(x, y, 0) + 0.587f * image.at(x, y, 1) + 0.114f * image.at(x, y, 2);
-      } else {
-        grey.at<float>(y, x) = image.at(x, y, 0);
-      }
-    }
-  return grey;
-}
-
-}  // namespace
+using localize_internal::GreyFloat;
 
 double MeanSsim(const Image& a, const Image& b, const std::vector<float>* mask) {
   if (a.width != b.width || a.height != b.height || a.width <= 0 || a.height <= 0)
@@ -30,7 +16,7 @@ double MeanSsim(const Image& a, const Image& b, const std::vector<float>* mask) 
                                 std::to_string(b.height) + ")");
   if (mask != nullptr && mask->size() != std::size_t(a.width) * a.height)
     throw std::invalid_argument("MeanSsim: mask size does not match the images");
-  const cv::Mat x = Grey(a), y = Grey(b);
+  const cv::Mat x = GreyFloat(a), y = GreyFloat(b);
   const auto blur = [](const cv::Mat& m) {
     cv::Mat out;
     cv::GaussianBlur(m, out, cv::Size(11, 11), 1.5, 1.5, cv::BORDER_REFLECT);

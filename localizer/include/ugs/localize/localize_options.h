@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "ugs/localize/lifting.h"
+#include "ugs/localize/photometric_alignment.h"
 #include "ugs/pnp/absolute_pose.h"
 #include "ugs/render/rasterizer.h"
 #include "ugs/render/uncertainty_render.h"
@@ -86,6 +87,14 @@ struct LocalizeOptions {
   int ok_min_inliers = 30;
   double ok_max_centre_sigma = 0.05;  // metres (map units)
   double ok_max_rotation_sigma_deg = 1.0;
+
+  // Where the particles' evidence falls short of `ok` (or no particle found
+  // a pose), align the render to the photo directly from the best pose so
+  // far (ugs/localize/photometric_alignment.h). Kept when the alignment
+  // trusts its result; the status is then low_confidence (no PnP evidence).
+  // photometric.render is overridden by `render`.
+  bool photometric_fallback = false;
+  PhotometricAlignmentOptions photometric;
 
   int num_threads = 0;  // 0: TBB's default
   uint64_t seed = 0;

@@ -51,7 +51,12 @@ struct UpnpRansacOptions {
   // At least this many samples even when the stopping rule is satisfied
   // sooner: an early lucky best cannot end the search (~50 us).
   int min_iterations = 50;
-  int max_iterations = 1000;
+  // A cap, not a budget: the stopping rule ends the search long before it
+  // unless no good hypothesis has turned up. An iteration costs ~1 us at
+  // N = 500, so 10000 (PoseLib: 100000) is 10 ms, and at 85 % outliers
+  // (P(all-inlier P3P sample) ~ 0.002 with depth errors) it leaves a miss
+  // at e^-17 where 2000 left it at 1-3 % (docs/pnp.md).
+  int max_iterations = 10000;
   double confidence = 0.99;
   MinimalSolver solver = MinimalSolver::kP3P;
   // 0: the solver's minimum (P3P 3, EPnP 6 as the released code). P3P with
