@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
   app.add_option("--scale", scale, "Scale of the drawn translation errors")->capture_default_str();
   app.add_option("--draws", draws, "Priors drawn per query view (each a separate query)")->capture_default_str();
   app.add_option("--configs", configs, "Comma-separated named configurations")->capture_default_str();
-  app.add_flag("--ablation", ablation, "Also the module ablation: neither, UPnP only, MCR only, both");
+  app.add_flag("--ablation", ablation, "Also the module ablation: neither, UPnP only, MCR only, both; and the default without its photometric fallback");
   app.add_flag("--particles", particle_sweep, "Also the default with 2, 4, 8 and 16 particles");
   app.add_flag("--flat", uniform_uncertainty, "Localize against the map without its baked uncertainty");
   app.add_option("--max-queries", max_queries, "Use only the first N query views (0: all)");
@@ -179,6 +179,10 @@ int main(int argc, char** argv) {
     variants.push_back({"upnp-only", upnp_only});
     variants.push_back({"mcr-only", mcr_only});
     variants.push_back({"both", both});
+    // And the default without its photometric fallback (docs/localization.md).
+    ugs::LocalizeOptions no_photometric = both;
+    no_photometric.photometric_fallback = false;
+    variants.push_back({"no-photometric", no_photometric});
   }
   if (particle_sweep) {
     for (int m : {2, 4, 8, 16}) {

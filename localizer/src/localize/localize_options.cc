@@ -154,6 +154,9 @@ LocalizeOptions Default(int iterations) {
   o.final_pose = FinalPose::kBestParticle;
   o.lifting.depth = LiftingDepth::kMedian;
   o.lifting.min_alpha = 0.5;
+  // Where features find too little (a poorly seen region's scrambled
+  // texture), the direct alignment still finds the view's layout: +5 points
+  // of 5 cm / 5 deg recall on the built-in scene, nothing for `ok` queries.
   o.photometric_fallback = true;
   return o;
 }
