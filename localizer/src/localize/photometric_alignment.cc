@@ -7,11 +7,11 @@
 #include <iomanip>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
-#include <random>
 #include <sstream>
 #include <stdexcept>
 
 #include "grey.h"
+#include "ugs/localize/particles.h"
 
 namespace ugs {
 namespace {
@@ -238,19 +238,6 @@ RefineOutcome RefineFrom(Renderer& renderer, const GaussianCloud& map, const std
   return out;
 }
 
-// Uniform in +-translation per axis (camera centre) and +-rotation per axis
-// about the centre, as the particles' PerturbationFrame::kCameraCentre.
-Rigid3d SearchCandidate(const Rigid3d& start, double translation, double rotation_rad, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> unit(-1.0, 1.0);
-  Eigen::Vector3d t, a;
-  for (int k = 0; k < 3; ++k) t[k] = translation * unit(rng);
-  for (int k = 0; k < 3; ++k) a[k] = rotation_rad * unit(rng);
-  const Eigen::Quaterniond noise = Eigen::AngleAxisd(a.z(), Eigen::Vector3d::UnitZ()) *
-                                   Eigen::AngleAxisd(a.y(), Eigen::Vector3d::UnitY()) *
-                                   Eigen::AngleAxisd(a.x(), Eigen::Vector3d::UnitX());
-  const Rigid3d world_from_cam = start.Inverse();
-  return Rigid3d(noise * world_from_cam.rotation, world_from_cam.translation + t).Inverse();
-}
 
 // The Gaussians the alignment can see: each of its renders would project
 // the whole map, and a close-up view sees a small part of it. Kept: those
@@ -356,12 +343,12 @@ PhotometricAlignmentSummary AlignPhotometric(Renderer& renderer, const GaussianC
   // coarsest width (stable order on ties: the result is the seed's alone).
   std::vector<Rigid3d> starts = {start_cam_from_world};
   if (options.search_candidates > 0 && options.search_starts > 1) {
-    std::mt19937_64 rng(options.seed ^ 0x70686f746f6d6574ull);
     std::vector<std::pair<double, int>> ranked;
     std::vector<Rigid3d> candidates;
     for (int k = 0; k < options.search_candidates; ++k) {
-      candidates.push_back(
-          SearchCandidate(start_cam_from_world, options.search_translation, options.search_rotation_deg * M_PI / 180, rng));
+      // The particles' perturbation about the camera centre, its own stream.
+      candidates.push_back(PerturbPose(start_cam_from_world, options.search_translation, options.search_rotation_deg,
+                                       PerturbationFrame::kCameraCentre, MixSeed(options.seed, k, 0, 0x70686f74)));
       const Linearisation e = Linearise(renderer, map, levels.front(), candidates.back(), options, false);
       ++summary.num_renders;
       if (e.valid) ranked.push_back({-e.zncc, k});
