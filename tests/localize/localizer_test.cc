@@ -6,47 +6,17 @@
 
 #include <cmath>
 
+#include "small_scene.h"
 #include "ugs/localize/particles.h"
-#include "ugs/mapper/synth_scene.h"
 
 namespace ugs {
 namespace {
 
-struct Fixture {
-  SynthScene scene;
-  PinholeCamera camera;
-  std::shared_ptr<const Localizer> localizer;
-};
-
-const Fixture& SmallScene() {
-  static const Fixture* fixture = [] {
-    auto* f = new Fixture;
-    SynthSceneOptions options = SynthSceneOptions::Small();
-    options.num_training_views = 12;
-    options.num_query_views = 6;
-    f->scene = MakeSynthScene(options);
-    f->camera = SynthCamera(options);
-    UncertaintyMap map;
-    map.gaussians = f->scene.clean;
-    f->localizer = std::make_shared<Localizer>(std::move(map));
-    return f;
-  }();
-  return *fixture;
-}
-
-Image Photo(const Fixture& f, const Rigid3d& cam_from_world) {
-  const RenderResult r = Render(f.scene.clean, f.camera, cam_from_world);
-  Image image(r.width, r.height, 3);
-  image.data = r.rgb;
-  return image;
-}
-
-double CentreError(const Rigid3d& a, const Rigid3d& b) {
-  return (CameraCentreInWorld(a) - CameraCentreInWorld(b)).norm();
-}
-double AngleDeg(const Rigid3d& a, const Rigid3d& b) {
-  return a.rotation.angularDistance(b.rotation) * 180.0 / M_PI;
-}
+using test::AngleDeg;
+using test::CentreError;
+using test::Photo;
+using Fixture = test::SmallScene;
+const Fixture& SmallScene() { return test::GetSmallScene(); }
 
 LocalizeOptions Quick(const std::string& name) {
   LocalizeOptions o = NamedLocalizeConfig(name);

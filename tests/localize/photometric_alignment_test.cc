@@ -7,42 +7,18 @@
 
 #include <cmath>
 
+#include "small_scene.h"
 #include "ugs/localize/particles.h"
 #include "ugs/localizer.h"
-#include "ugs/mapper/synth_scene.h"
 
 namespace ugs {
 namespace {
 
-struct Scene {
-  SynthScene scene;
-  PinholeCamera camera;
-};
-
-const Scene& SmallScene() {
-  static const Scene* s = [] {
-    auto* out = new Scene;
-    SynthSceneOptions options = SynthSceneOptions::Small();
-    options.num_training_views = 6;
-    options.num_query_views = 6;
-    out->scene = MakeSynthScene(options);
-    out->camera = SynthCamera(options);
-    return out;
-  }();
-  return *s;
-}
-
-Image Photo(const Scene& s, const Rigid3d& cam_from_world) {
-  const RenderResult r = Render(s.scene.clean, s.camera, cam_from_world);
-  Image image(r.width, r.height, 3);
-  image.data = r.rgb;
-  return image;
-}
-
-double CentreError(const Rigid3d& a, const Rigid3d& b) {
-  return (CameraCentreInWorld(a) - CameraCentreInWorld(b)).norm();
-}
-double AngleDeg(const Rigid3d& a, const Rigid3d& b) { return a.rotation.angularDistance(b.rotation) * 180.0 / M_PI; }
+using test::AngleDeg;
+using test::CentreError;
+using test::Photo;
+using Scene = test::SmallScene;
+const Scene& SmallScene() { return test::GetSmallScene(); }
 
 TEST(PhotometricAlignment, ConvergesFromAnOffsetStart) {
   const Scene& s = SmallScene();
