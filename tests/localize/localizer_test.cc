@@ -12,11 +12,7 @@
 namespace ugs {
 namespace {
 
-using test::AngleDeg;
-using test::CentreError;
-using test::Photo;
-using Fixture = test::SmallScene;
-const Fixture& SmallScene() { return test::GetSmallScene(); }
+using namespace test;  // the shared small scene, Photo, CentreError, AngleDeg
 
 LocalizeOptions Quick(const std::string& name) {
   LocalizeOptions o = NamedLocalizeConfig(name);
@@ -25,7 +21,7 @@ LocalizeOptions Quick(const std::string& name) {
 }
 
 TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
-  const Fixture& f = SmallScene();
+  const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
   const Image photo = Photo(f, truth);
   const Rigid3d prior = PerturbPose(truth, 0.05, 1.5, PerturbationFrame::kCameraCentre, 11);
@@ -42,7 +38,7 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
 }
 
 TEST(Localizer, IsDeterministicAcrossRunsAndThreadCounts) {
-  const Fixture& f = SmallScene();
+  const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[2].cam_from_world;
   const Image photo = Photo(f, truth);
   const Rigid3d prior = PerturbPose(truth, 0.04, 1.0, PerturbationFrame::kCameraCentre, 5);
@@ -60,7 +56,7 @@ TEST(Localizer, IsDeterministicAcrossRunsAndThreadCounts) {
 }
 
 TEST(Localizer, SeveralPriorsSeedTheParticles) {
-  const Fixture& f = SmallScene();
+  const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[3].cam_from_world;
   const Image photo = Photo(f, truth);
   // One hopeless prior (the camera turned around) and one good one.
@@ -74,7 +70,7 @@ TEST(Localizer, SeveralPriorsSeedTheParticles) {
 }
 
 TEST(Localizer, BadInputFailsWithAReasonAndKeepsThePrior) {
-  const Fixture& f = SmallScene();
+  const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
   const Image photo = Photo(f, truth);
   const Rigid3d prior = PerturbPose(truth, 0.05, 1.5, PerturbationFrame::kCameraCentre, 11);

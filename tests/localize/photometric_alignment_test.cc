@@ -14,14 +14,10 @@
 namespace ugs {
 namespace {
 
-using test::AngleDeg;
-using test::CentreError;
-using test::Photo;
-using Scene = test::SmallScene;
-const Scene& SmallScene() { return test::GetSmallScene(); }
+using namespace test;  // the shared small scene, Photo, CentreError, AngleDeg
 
 TEST(PhotometricAlignment, ConvergesFromAnOffsetStart) {
-  const Scene& s = SmallScene();
+  const SmallScene& s = GetSmallScene();
   Renderer renderer;
   for (int view : {1, 4}) {
     const Rigid3d truth = s.scene.query_views.images[view].cam_from_world;
@@ -44,7 +40,7 @@ TEST(PhotometricAlignment, ConvergesFromAnOffsetStart) {
 }
 
 TEST(PhotometricAlignment, MultiStartIsDeterministicAndNoWorse) {
-  const Scene& s = SmallScene();
+  const SmallScene& s = GetSmallScene();
   const Rigid3d truth = s.scene.query_views.images[2].cam_from_world;
   const Image photo = Photo(s, truth);
   const Rigid3d start = PerturbPose(truth, 0.08, 3.0, PerturbationFrame::kCameraCentre, 3);
@@ -64,7 +60,7 @@ TEST(PhotometricAlignment, MultiStartIsDeterministicAndNoWorse) {
 }
 
 TEST(PhotometricAlignment, NothingToAlignKeepsTheStart) {
-  const Scene& s = SmallScene();
+  const SmallScene& s = GetSmallScene();
   const Rigid3d truth = s.scene.query_views.images[1].cam_from_world;
   Renderer renderer;
   PhotometricAlignmentOptions o;
@@ -86,7 +82,7 @@ TEST(PhotometricAlignment, NothingToAlignKeepsTheStart) {
 }
 
 TEST(PhotometricAlignment, RejectsBadOptionsAndSizes) {
-  const Scene& s = SmallScene();
+  const SmallScene& s = GetSmallScene();
   Renderer renderer;
   const Rigid3d pose = s.scene.query_views.images[0].cam_from_world;
   const Image photo = Photo(s, pose);
@@ -112,7 +108,7 @@ TEST(PhotometricAlignment, RejectsBadOptionsAndSizes) {
 // A matcher that never finds anything: every particle fails, and the
 // default's fallback aligns the render directly.
 TEST(Localizer, FallsBackToPhotometricAlignmentWhenMatchingFails) {
-  const Scene& s = SmallScene();
+  const SmallScene& s = GetSmallScene();
   UncertaintyMap map;
   map.gaussians = s.scene.clean;
   const Localizer localizer(
