@@ -209,6 +209,7 @@ int main(int argc, char** argv) {
       out.status = r.status;
       out.reason = r.reason;
       out.cam_from_world = r.cam_from_world;
+    out.pose_source = r.pose_source;
       out.num_inliers = r.num_inliers;
       out.stage_times = r.stage_times;
       results.results.push_back(out);

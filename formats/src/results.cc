@@ -82,6 +82,15 @@ QueryResult ReadResult(const Field& field, const OrderedJson& ordered) {
   }
   result.reason = field["reason"].String();
   result.cam_from_world = json_util::ReadUnitPose(field["cam_from_world"], "result " + Quoted(result.name));
+  if (const std::optional<Field> source = field.Optional("pose_source")) {
+    try {
+      result.pose_source = ParsePoseSource(source->String());
+    } catch (const std::invalid_argument& e) {
+      source->Fail("result " + Quoted(result.name) + ": " + e.what());
+    }
+  } else {
+    result.pose_source = result.status == QueryStatus::kFailed ? PoseSource::kPrior : PoseSource::kPnp;
+  }
   result.num_inliers = field["num_inliers"].Int();
   if (result.num_inliers < 0) field["num_inliers"].Fail("result " + Quoted(result.name) + ": negative count");
   const Field covariance = field["covariance"];
@@ -124,6 +133,7 @@ OrderedJson ResultJson(const QueryResult& result) {
           {"status", QueryStatusName(result.status)},
           {"reason", result.reason},
           {"cam_from_world", {{"qvec", {q[0], q[1], q[2], q[3]}}, {"tvec", {t[0], t[1], t[2]}}}},
+          {"pose_source", PoseSourceName(result.pose_source)},
           {"num_inliers", result.num_inliers},
           {"covariance", std::move(covariance)},
           {"stage_ms", std::move(stages)},
@@ -132,6 +142,24 @@ OrderedJson ResultJson(const QueryResult& result) {
 }
 
 }  // namespace
+
+const char* PoseSourceName(PoseSource source) {
+  switch (source) {
+    case PoseSource::kPrior:
+      return "prior";
+    case PoseSource::kPnp:
+      return "pnp";
+    case PoseSource::kPhotometric:
+      return "photometric";
+  }
+  return "prior";
+}
+
+PoseSource ParsePoseSource(const std::string& text) {
+  for (const PoseSource source : {PoseSource::kPrior, PoseSource::kPnp, PoseSource::kPhotometric})
+    if (text == PoseSourceName(source)) return source;
+  throw std::invalid_argument("unknown pose source \"" + text + "\" (prior, pnp, photometric)");
+}
 
 const char* QueryStatusName(QueryStatus status) {
   switch (status) {

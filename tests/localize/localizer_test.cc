@@ -33,6 +33,7 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
     EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.3) << name;
     EXPECT_GT(r.num_inliers, 30) << name;
     EXPECT_TRUE(r.covariance_valid) << name;
+    EXPECT_EQ(r.pose_source, PoseSource::kPnp) << name;
     EXPECT_FALSE(r.particles.empty());
   }
 }

@@ -124,11 +124,13 @@ TEST(Localizer, FallsBackToPhotometricAlignmentWhenMatchingFails) {
   EXPECT_NE(r.reason.find("photometric alignment"), std::string::npos) << r.reason;
   EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << r.reason;
   EXPECT_FALSE(r.covariance_valid);
+  EXPECT_EQ(r.pose_source, PoseSource::kPhotometric);
 
   o.photometric_fallback = false;
   r = localizer.Refine(photo, s.camera, {prior}, o);
   EXPECT_EQ(r.status, QueryStatus::kFailed);
   EXPECT_EQ(r.cam_from_world.translation, prior.translation);
+  EXPECT_EQ(r.pose_source, PoseSource::kPrior);
 }
 
 }  // namespace

@@ -45,6 +45,7 @@ struct LocalizeResult {
   QueryStatus status = QueryStatus::kFailed;
   std::string reason;  // why the status is not ok (empty when ok)
   Rigid3d cam_from_world;
+  PoseSource pose_source = PoseSource::kPrior;  // what cam_from_world is
   int prior_index = -1;  // prior the final particle descends from
   int num_inliers = 0;
   double score = 0;

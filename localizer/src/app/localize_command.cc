@@ -137,6 +137,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
     out.status = r.status;
     out.reason = r.reason;
     out.cam_from_world = r.cam_from_world;
+    out.pose_source = r.pose_source;
     out.num_inliers = r.num_inliers;
     if (r.covariance_valid) out.covariance = r.covariance;
     out.stage_times = r.stage_times;

@@ -237,6 +237,7 @@ bool Localizer::Impl::PhotometricFallback(const Image& undistorted, const Pinhol
   const bool adopted = summary.success;
   if (adopted) {
     result->cam_from_world = summary.cam_from_world;
+    result->pose_source = PoseSource::kPhotometric;
     result->covariance_valid = false;  // the PnP's covariance was of another pose
     note << "pose from photometric alignment (ZNCC " << summary.initial_zncc << " -> " << summary.final_zncc << ", "
          << summary.num_renders << " renders of " << summary.num_gaussians << " Gaussians)";
@@ -436,6 +437,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   result.covariance = winner.pnp.covariance;
   result.covariance_valid = winner.pnp.covariance_valid;
   result.cam_from_world = winner.pnp.cam_from_world;
+  result.pose_source = PoseSource::kPnp;
   if (options.final_pose == FinalPose::kWeightedMean) {
     std::vector<Rigid3d> poses;
     std::vector<double> weights;

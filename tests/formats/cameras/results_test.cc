@@ -28,6 +28,7 @@ ResultSet MakeSet() {
   ok.name = "seq-03/frame-000000.color.png";
   ok.status = QueryStatus::kOk;
   ok.cam_from_world = Rigid3d(Eigen::Quaterniond(-0.3, 0.4, 0.5, 0.1), Eigen::Vector3d(0.25, -1.5, 7));
+  ok.pose_source = PoseSource::kPnp;
   ok.num_inliers = 812;
   Eigen::Matrix<double, 6, 6> covariance;
   for (int r = 0; r < 6; ++r)
@@ -47,8 +48,26 @@ ResultSet MakeSet() {
   low.status = QueryStatus::kLowConfidence;
   low.reason = "score below 0.3";
   low.stage_times = {{"render", 1}};
+  low.pose_source = PoseSource::kPhotometric;
   set.results = {ok, failed, low};
   return set;
+}
+
+TEST(ResultsTest, PoseSourceIsOptionalAndInferredWhenAbsent) {
+  for (const PoseSource source : {PoseSource::kPrior, PoseSource::kPnp, PoseSource::kPhotometric})
+    EXPECT_EQ(ParsePoseSource(PoseSourceName(source)), source);
+  EXPECT_THROW(ParsePoseSource("guess"), std::invalid_argument);
+  const TempDir dir;
+  const std::string path = dir.File("R.json");
+  WriteResults(path, MakeSet());
+  nlohmann::json document = nlohmann::json::parse(test::ReadText(path));
+  EXPECT_EQ(document["results"][2]["pose_source"], "photometric");
+  for (auto& result : document["results"]) result.erase("pose_source");
+  WriteText(path, document.dump());
+  const ResultSet read = ReadResults(path);
+  EXPECT_EQ(read.results[0].pose_source, PoseSource::kPnp);    // ok
+  EXPECT_EQ(read.results[1].pose_source, PoseSource::kPrior);  // failed
+  EXPECT_EQ(read.results[2].pose_source, PoseSource::kPnp);    // low_confidence
 }
 
 TEST(ResultsTest, StatusNames) {
@@ -86,6 +105,7 @@ TEST(ResultsTest, RoundTrips) {
     EXPECT_EQ(a.reason, b.reason);
     EXPECT_LT(a.cam_from_world.rotation.angularDistance(b.cam_from_world.rotation), 1e-15);
     EXPECT_EQ(a.cam_from_world.translation, b.cam_from_world.translation);
+    EXPECT_EQ(a.pose_source, b.pose_source);
     EXPECT_EQ(a.num_inliers, b.num_inliers);
     EXPECT_EQ(a.covariance.has_value(), b.covariance.has_value());
     if (a.covariance) {
@@ -138,6 +158,9 @@ TEST(ResultsTest, MalformedFilesNameFileFieldAndResult) {
        "expected a number"},
       {[](nlohmann::json& d) { d["results"][0]["stage_ms"]["pnp"] = -1; }, "results[0].stage_ms.pnp", "negative"},
       {[](nlohmann::json& d) { d["results"][2]["num_inliers"] = -4; }, "results[2].num_inliers", "negative"},
+      {[](nlohmann::json& d) { d["results"][2]["pose_source"] = "guess"; }, "results[2].pose_source",
+       "unknown pose source"},
+      {[](nlohmann::json& d) { d["results"][2]["pose_source"] = 3; }, "results[2].pose_source", "expected a string"},
       {[](nlohmann::json& d) { d["results"][2]["prior_index"] = -2; }, "results[2].prior_index", "-1"},
       {[](nlohmann::json& d) { d["results"][2]["name"] = d["results"][0]["name"]; }, "results[2].name", "duplicate"},
   };

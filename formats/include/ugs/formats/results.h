@@ -23,6 +23,16 @@ const char* QueryStatusName(QueryStatus status);
 // The inverse; std::invalid_argument naming the text and the valid names.
 QueryStatus ParseQueryStatus(const std::string& text);
 
+// Where a result's pose came from: the prior itself (nothing refined it), a
+// PnP solution (the evidence behind num_inliers and the covariance), or the
+// photometric alignment (no PnP evidence for it).
+enum class PoseSource { kPrior, kPnp, kPhotometric };
+
+// "prior", "pnp", "photometric".
+const char* PoseSourceName(PoseSource source);
+// The inverse; std::invalid_argument naming the text and the valid names.
+PoseSource ParsePoseSource(const std::string& text);
+
 struct StageTime {
   std::string stage;  // e.g. "render", "match", "pnp"
   double ms = 0;
@@ -33,6 +43,9 @@ struct QueryResult {
   QueryStatus status = QueryStatus::kFailed;
   std::string reason;  // why it failed or is low-confidence; may be empty
   Rigid3d cam_from_world;
+  // Optional in R.json ("pose_source"; files from before it existed read as
+  // prior when failed, else pnp).
+  PoseSource pose_source = PoseSource::kPrior;
   int num_inliers = 0;
   // 6x6 pose covariance, order (rotation in rad in the camera frame, camera
   // centre in m in the world), when the localizer estimates one.
