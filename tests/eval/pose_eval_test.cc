@@ -105,6 +105,9 @@ struct Fixture {
                        MakeResult(q[0], QueryStatus::kOk, 1, 1)};
     results.results[5].name = "no-truth";
     results.results[6].name = "ghost";
+    for (QueryResult& r : results.results) r.pose_source = PoseSource::kPnp;
+    results.results[2].pose_source = PoseSource::kPhotometric;
+    results.results[3].pose_source = PoseSource::kPrior;
   }
 };
 
@@ -122,6 +125,9 @@ TEST(PoseEvalTest, MediansAndRecallsWithMissingAndFailedResults) {
   EXPECT_EQ(c.low_confidence, 1u);
   EXPECT_EQ(c.failed, 1u);
   EXPECT_EQ(c.with_prior, 6u);
+  EXPECT_EQ(c.from_pnp, 4u);  // the unmatched "ghost" is not counted
+  EXPECT_EQ(c.from_photometric, 1u);
+  EXPECT_EQ(c.from_prior, 1u);
 
   // Translations 0.5, 3, 8, 1 (failed: its pose counts), inf (missing), 20 cm:
   // sorted 0.5 1 3 8 20 inf, median (3 + 8) / 2.
@@ -194,6 +200,8 @@ TEST(PoseEvalTest, TableAndJson) {
   const nlohmann::json json = nlohmann::json::parse(EvalReportJson(report));
   EXPECT_EQ(json["format"], "ugs-eval");
   EXPECT_EQ(json["counts"]["results_missing"], 1);
+  EXPECT_EQ(json["counts"]["pose_source"]["photometric"], 1);
+  EXPECT_NE(table.find("1 photometric"), std::string::npos) << table;
   EXPECT_NEAR(json["refined"]["median_translation_m"].get<double>(), 0.055, 1e-12);
   EXPECT_EQ(json["refined"]["recall"][0]["label"], "10cm/5deg");
   EXPECT_DOUBLE_EQ(json["refined"]["recall"][0]["recall"].get<double>(), 0.5);

@@ -136,6 +136,11 @@ TEST(LocalizeOptions, NamedConfigsAreValid) {
   LocalizeOptions o = NamedLocalizeConfig("default");
   o.iterations[0].translation_range = -1;
   EXPECT_NE(o.Validate().find("translation_range"), std::string::npos);
+  o = NamedLocalizeConfig("default");
+  EXPECT_TRUE(o.photometric_fallback);
+  EXPECT_FALSE(NamedLocalizeConfig("gscpr").photometric_fallback);
+  o.photometric.max_rotation_deg = 0;
+  EXPECT_NE(o.Validate().find("photometric: max_rotation_deg"), std::string::npos) << o.Validate();
 }
 
 }  // namespace

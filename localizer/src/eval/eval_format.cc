@@ -76,6 +76,8 @@ std::string CountsLine(const EvalCounts& c) {
   text << c.queries << " queries (" << c.with_ground_truth << " with ground truth), " << c.results << " results: "
        << c.ok << " ok, " << c.low_confidence << " low_confidence, " << c.failed << " failed; " << c.results_missing
        << " queries without a result";
+  if (c.from_photometric > 0) text << "; poses: " << c.from_pnp << " pnp, " << c.from_photometric << " photometric, "
+                                   << c.from_prior << " prior";
   if (c.results_unmatched > 0) text << ", " << c.results_unmatched << " results naming no query";
   return text.str();
 }
@@ -159,6 +161,7 @@ OrderedJson ReportJson(const EvalReport& report) {
             {"ok", c.ok},
             {"low_confidence", c.low_confidence},
             {"failed", c.failed},
+            {"pose_source", {{"pnp", c.from_pnp}, {"photometric", c.from_photometric}, {"prior", c.from_prior}}},
             {"with_prior", c.with_prior}}},
           {"refined", StatsJson(report.refined, report.thresholds)},
           {"prior", StatsJson(report.prior, report.thresholds)},

@@ -136,6 +136,9 @@ EvalReport Evaluate(const QuerySet& queries, const ResultSet& results, const std
       counts.ok += result.status == QueryStatus::kOk;
       counts.low_confidence += result.status == QueryStatus::kLowConfidence;
       counts.failed += result.status == QueryStatus::kFailed;
+      counts.from_pnp += result.pose_source == PoseSource::kPnp;
+      counts.from_photometric += result.pose_source == PoseSource::kPhotometric;
+      counts.from_prior += result.pose_source == PoseSource::kPrior;
       if (row.has_ground_truth) row.error = ComputePoseError(result.cam_from_world, *query.ground_truth);
     } else {
       ++counts.results_missing;
