@@ -94,7 +94,9 @@ TEST(PhotometricAlignment, RejectsBadOptionsAndSizes) {
   };
   expect("widths", [](PhotometricAlignmentOptions& o) { o.widths.clear(); });
   expect("widths[1]", [](PhotometricAlignmentOptions& o) { o.widths = {40, 4}; });
+  expect("widths must increase", [](PhotometricAlignmentOptions& o) { o.widths = {80, 40}; });
   expect("render_supersampling", [](PhotometricAlignmentOptions& o) { o.render_supersampling = 0; });
+  expect("max_render_width", [](PhotometricAlignmentOptions& o) { o.max_render_width = 0; });
   expect("huber_threshold", [](PhotometricAlignmentOptions& o) { o.huber_threshold = NAN; });
   expect("min_valid_fraction", [](PhotometricAlignmentOptions& o) { o.min_valid_fraction = 0; });
   expect("search_starts", [](PhotometricAlignmentOptions& o) { o.search_starts = 0; });

@@ -74,7 +74,7 @@ Linearisation Linearise(Renderer& renderer, const GaussianCloud& map, const Leve
   for (std::size_t i = 0; i < depth_valid.size(); ++i) depth_valid[i] = render.depth_median[i] > 0 ? 1.f : 0.f;
   cv::Mat rgb = AreaResize(Plane(render.rgb, rw, rh, 3), level.camera);
   const cv::Mat alpha = AreaResize(Plane(render.alpha, rw, rh), level.camera);
-  const cv::Mat depth_sum = AreaResize(Plane(render.depth_median, rw, rh), level.camera);
+  const cv::Mat depth = AreaResize(Plane(render.depth_median, rw, rh), level.camera);
   const cv::Mat valid_share = AreaResize(Plane(depth_valid, rw, rh), level.camera);
   cv::Mat grey;
   cv::cvtColor(rgb, grey, cv::COLOR_RGB2GRAY);  // BT.601, as GreyFloat
@@ -92,7 +92,7 @@ Linearisation Linearise(Renderer& renderer, const GaussianCloud& map, const Leve
       pixels.push_back(y * w + x);
       const double q = level.query.at<float>(y, x), r = grey.at<float>(y, x);
       sq += q, sr += r, sqq += q * q, srr += r * r, sqr += q * r;
-      depths.push_back(depth_sum.at<float>(y, x));
+      depths.push_back(depth.at<float>(y, x));
     }
   const double n = double(pixels.size());
   if (n < o.min_valid_fraction * w * h) {
@@ -116,7 +116,7 @@ Linearisation Linearise(Renderer& renderer, const GaussianCloud& map, const Leve
 
   for (int index : pixels) {
     const int x = index % w, y = index / w;
-    const double z = depth_sum.at<float>(y, x);
+    const double z = depth.at<float>(y, x);
     const double residual = level.query.at<float>(y, x) - (gain * grey.at<float>(y, x) + offset);
     const double gx = 0.5 * (grey.at<float>(y, x + 1) - grey.at<float>(y, x - 1));
     const double gy = 0.5 * (grey.at<float>(y + 1, x) - grey.at<float>(y - 1, x));
@@ -152,9 +152,13 @@ std::string PhotometricAlignmentOptions::Validate() const {
   if (widths.empty()) out << "widths must hold at least one width";
   for (std::size_t i = 0; i < widths.size() && out.str().empty(); ++i)
     if (widths[i] < 8) out << "widths[" << i << "] must be >= 8, got " << widths[i];
+    else if (i > 0 && widths[i] <= widths[i - 1])
+      out << "widths must increase (coarse to fine), widths[" << i << "] is " << widths[i];
   if (!out.str().empty()) return out.str();
   if (render_supersampling < 1 || render_supersampling > 8)
     out << "render_supersampling must be in [1, 8], got " << render_supersampling;
+  else if (max_render_width < 8)
+    out << "max_render_width must be >= 8, got " << max_render_width;
   else if (max_iterations_per_level < 1)
     out << "max_iterations_per_level must be >= 1, got " << max_iterations_per_level;
   else if (!(blur_sigma >= 0) || !std::isfinite(blur_sigma))
@@ -220,7 +224,7 @@ RefineOutcome RefineFrom(Renderer& renderer, const GaussianCloud& map, const std
       const Vector6d step = -damped.ldlt().solve(current.gradient);
       if (!step.allFinite()) break;
       const Rigid3d candidate = ApplyStep(pose, step);
-      const Linearisation next = Linearise(renderer, map, level, candidate, o);
+      Linearisation next = Linearise(renderer, map, level, candidate, o);
       ++summary->num_renders;
       if (next.valid && next.zncc > current.zncc) {
         pose = candidate;
