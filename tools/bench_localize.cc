@@ -204,15 +204,7 @@ int main(int argc, char** argv) {
     std::vector<std::pair<std::string, std::vector<double>>> stage_ms;
     for (std::size_t i = 0; i < queries.size(); ++i) {
       const ugs::LocalizeResult r = localizer.Refine(queries[i].photo, camera, queries[i].priors, variant.options);
-      ugs::QueryResult out;
-      out.name = queries[i].name;
-      out.status = r.status;
-      out.reason = r.reason;
-      out.cam_from_world = r.cam_from_world;
-    out.pose_source = r.pose_source;
-      out.num_inliers = r.num_inliers;
-      out.stage_times = r.stage_times;
-      results.results.push_back(out);
+      results.results.push_back(ugs::ToQueryResult(queries[i].name, r));
       for (const ugs::StageTime& s : r.stage_times) {
         auto it = std::find_if(stage_ms.begin(), stage_ms.end(), [&](const auto& e) { return e.first == s.stage; });
         if (it == stage_ms.end()) stage_ms.push_back({s.stage, {s.ms}});

@@ -59,6 +59,9 @@ struct LocalizeResult {
   std::vector<ParticleTrace> particles;
 };
 
+// The R.json entry of a result (formats/results.h), under the query's name.
+QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result);
+
 class Localizer {
  public:
   // map.uncertainty may be empty: the map is then flat (every pixel equally

@@ -132,18 +132,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
       r.reason = e.what();
       if (!priors.empty()) r.cam_from_world = priors.front();
     }
-    QueryResult out;
-    out.name = query.name;
-    out.status = r.status;
-    out.reason = r.reason;
-    out.cam_from_world = r.cam_from_world;
-    out.pose_source = r.pose_source;
-    out.num_inliers = r.num_inliers;
-    if (r.covariance_valid) out.covariance = r.covariance;
-    out.stage_times = r.stage_times;
-    out.prior_index = r.prior_index;
-    out.score = r.score;
-    results.results.push_back(out);
+    results.results.push_back(ToQueryResult(query.name, r));
     if (!o.trace_path.empty()) trace["queries"].push_back(TraceJson(query.name, r));
     ++counts[int(r.status)];
     if (!o.quiet) {

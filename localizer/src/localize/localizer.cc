@@ -248,6 +248,21 @@ bool Localizer::Impl::PhotometricFallback(const Image& undistorted, const Pinhol
   return adopted;
 }
 
+QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result) {
+  QueryResult out;
+  out.name = name;
+  out.status = result.status;
+  out.reason = result.reason;
+  out.cam_from_world = result.cam_from_world;
+  out.pose_source = result.pose_source;
+  out.num_inliers = result.num_inliers;
+  if (result.covariance_valid) out.covariance = result.covariance;
+  out.stage_times = result.stage_times;
+  out.prior_index = result.prior_index;
+  out.score = result.score;
+  return out;
+}
+
 Localizer::Localizer(UncertaintyMap map, std::shared_ptr<const Matcher> matcher) : impl_(std::make_unique<Impl>()) {
   if (!map.uncertainty.empty() && map.uncertainty.size() != map.gaussians.size())
     throw std::invalid_argument("Localizer: " + std::to_string(map.uncertainty.size()) + " uncertainty values for " +
