@@ -126,7 +126,7 @@ struct Localizer::Impl {
   bool has_uncertainty() const { return !map.uncertainty.empty(); }
 
   // The photometric fallback from result->cam_from_world: adopts the aligned
-  // pose when it raises the ZNCC enough (true); says which in result->reason.
+  // pose when the alignment trusts it (true); says which in result->reason.
   bool PhotometricFallback(const Image& undistorted, const PinholeCamera& pinhole, const LocalizeOptions& options,
                            tbb::task_arena& arena, LocalizeResult* result);
 
@@ -434,6 +434,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
     // Adopted, the aligned pose is an estimate without PnP evidence.
     const bool adopted = impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
     result.status = adopted ? QueryStatus::kLowConfidence : QueryStatus::kFailed;
+    if (!dropped.empty()) result.reason += "; " + dropped;
     result.stage_times.push_back({"total", MsSince(total_start)});
     return result;
   }
