@@ -15,11 +15,7 @@
 namespace ugs {
 namespace {
 
-using eval_test::Perturbed;
-using eval_test::PoseText;
-using eval_test::SomePose;
-using eval_test::TempDir;
-using eval_test::WriteText;
+using namespace eval_test;  // Perturbed, PoseText, SomePose, TempDir, WriteText
 
 TEST(GscprConvertTest, ImageNamesInBothLayouts) {
   const auto k7 = BenchmarkDataset::k7Scenes, k12 = BenchmarkDataset::k12Scenes, kc = BenchmarkDataset::kCambridge;

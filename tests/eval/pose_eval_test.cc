@@ -12,8 +12,7 @@
 namespace ugs {
 namespace {
 
-using eval_test::Perturbed;
-using eval_test::SomePose;
+using namespace eval_test;  // Perturbed, SomePose
 
 TEST(PoseEvalTest, ErrorOfConstructedPoses) {
   for (int i = 0; i < 5; ++i) {

@@ -17,11 +17,7 @@
 namespace ugs {
 namespace {
 
-using eval_test::Perturbed;
-using eval_test::PoseText;
-using eval_test::SomePose;
-using eval_test::TempDir;
-using eval_test::WriteText;
+using namespace eval_test;  // Perturbed, PoseText, SomePose, TempDir, WriteText
 
 FormatError ReadError(const TempDir& dir, const std::string& text) {
   const std::string path = dir.File("poses.txt");

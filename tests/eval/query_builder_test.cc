@@ -13,10 +13,7 @@
 namespace ugs {
 namespace {
 
-using eval_test::Perturbed;
-using eval_test::SomePose;
-using eval_test::TempDir;
-using eval_test::WriteText;
+using namespace eval_test;  // Perturbed, SomePose, TempDir, WriteText
 
 // The query part of a `ugs-map synth` folder: scene.json's file lists and the
 // CAMERA.json files they name.
