@@ -2,19 +2,16 @@
 # readers need only zlib and zstd; the camera/image layer pulls OpenCV and OpenEXR into
 # its .cc files only; the map file layer pulls OpenVDB into its one .cc file.
 # ugs_formats is all three.
-file(GLOB UGS_FORMATS_SPLAT_SOURCES CONFIGURE_DEPENDS
-  src/gaussians.cc src/ply_*.cc src/spz.cc src/splat_io.cc)
-add_library(ugs_formats_splats ${UGS_FORMATS_SPLAT_SOURCES})
+add_library(ugs_formats_splats
+  src/gaussians.cc src/ply_compressed.cc src/ply_header.cc src/ply_inria.cc src/splat_io.cc src/spz.cc)
 target_include_directories(ugs_formats_splats PUBLIC include PRIVATE src)
 # zstd: .spz version 4 stores its streams as zstd frames (gzip before).
 find_package(zstd CONFIG REQUIRED)
 target_link_libraries(ugs_formats_splats PRIVATE ZLIB::ZLIB zstd::libzstd_shared)
 
-file(GLOB UGS_FORMATS_CAMERA_SOURCES CONFIGURE_DEPENDS
-  src/pose.cc src/camera.cc src/transforms_json.cc src/colmap_model.cc
-  src/camera_json.cc src/camera_set.cc src/image.cc src/json_util.cc
-  src/queries.cc src/results.cc)
-add_library(ugs_formats_cameras ${UGS_FORMATS_CAMERA_SOURCES})
+add_library(ugs_formats_cameras
+  src/camera.cc src/camera_json.cc src/camera_set.cc src/colmap_model.cc src/image.cc src/json_util.cc
+  src/pose.cc src/queries.cc src/results.cc src/transforms_json.cc)
 target_include_directories(ugs_formats_cameras PUBLIC include PRIVATE src)
 target_link_libraries(ugs_formats_cameras
   PUBLIC Eigen3::Eigen

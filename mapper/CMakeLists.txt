@@ -1,15 +1,21 @@
-# mapper: offline map building (import, synthesis, inspection; later training
-# and Fisher baking). May use the runtime's renderer; the runtime never uses it.
-file(GLOB UGS_MAPPER_SOURCES CONFIGURE_DEPENDS src/*.cc)
-list(FILTER UGS_MAPPER_SOURCES EXCLUDE REGEX "/main\\.cc$")
-if(NOT UGS_MAPPER_SOURCES)
-  return()
-endif()
-add_library(ugs_mapper ${UGS_MAPPER_SOURCES})
-target_include_directories(ugs_mapper PUBLIC include PRIVATE src)
-target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
+# mapper: offline map building (import, synthesis, inspection, Fisher baking).
+# Reuses the runtime's renderer; the runtime never uses the mapper.
+add_subdirectory(gradients)
 
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cc)
-  add_executable(ugs-map src/main.cc)
-  target_link_libraries(ugs-map PRIVATE ugs_mapper CLI11::CLI11 nlohmann_json::nlohmann_json)
-endif()
+add_library(ugs_mapper
+  src/bake.cc
+  src/disc_cloud_builder.cc
+  src/image_compare.cc
+  src/imperfect_map.cc
+  src/inspect.cc
+  src/procedural_texture.cc
+  src/synth_layout.cc
+  src/synth_scene.cc
+  src/synth_trajectory.cc
+  src/synth_writer.cc
+  src/uncertainty_evidence.cc)
+target_include_directories(ugs_mapper PUBLIC include PRIVATE src)
+target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_gradients PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
+
+add_executable(ugs-map src/main.cc)
+target_link_libraries(ugs-map PRIVATE ugs_mapper ugs_commands CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -1,38 +1,67 @@
 include(GoogleTest)
 
-# One executable per area keeps link time down on a 2-core machine.
-function(ugs_test_executable name dir)
-  file(GLOB sources CONFIGURE_DEPENDS ${dir}/*.cc)
-  if(NOT sources)
-    return()
-  endif()
-  add_executable(${name} ${sources})
+# Test-only helpers shared by the render, gradient and mapper tests: a slow,
+# obvious reference renderer, random scenes, finite differences.
+add_library(ugs_render_test_support STATIC render_support/random_scene.cc render_support/reference_renderer.cc)
+target_include_directories(ugs_render_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ugs_render_test_support PUBLIC ugs_render ugs_formats)
+target_compile_options(ugs_render_test_support PRIVATE -ffp-contract=off)
+
+# One executable per area keeps link time down on a 2-core machine. Sources
+# are listed: a file left out is a build error, not a silently dropped test.
+function(ugs_test_executable name)
+  cmake_parse_arguments(PARSE_ARGV 1 test "" "" "SOURCES;LINK")
+  add_executable(${name} ${test_SOURCES})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(${name} PRIVATE ${test_LINK} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE UGS_SHARED_DATA_DIR="${UGS_SHARED_DATA_DIR}"
                                              UGS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
-ugs_test_executable(formats_splats_tests formats/splats ugs_formats_splats)
-ugs_test_executable(formats_cameras_tests formats/cameras ugs_formats_cameras nlohmann_json::nlohmann_json)
-ugs_test_executable(render_tests render ugs_render TBB::tbb)
-if(TARGET ugs_mapper)
-  ugs_test_executable(mapper_tests mapper ugs_mapper nlohmann_json::nlohmann_json)
-endif()
-ugs_test_executable(formats_map_tests formats/map ugs_formats_map ugs_openvdb)
-foreach(module pnp match eval localize)
-  set(lib ugs_${module})
-  if(module STREQUAL "localize")
-    set(lib ugs_localizer)
-  endif()
-  if(TARGET ${lib})
-    ugs_test_executable(${module}_tests ${module} ${lib} ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
-    if(TARGET ${module}_tests)
-      target_include_directories(${module}_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-    endif()
-  endif()
-endforeach()
-if(TARGET localize_tests AND TARGET ugs_mapper)
-  target_link_libraries(localize_tests PRIVATE ugs_mapper ugs_eval)
-endif()
+ugs_test_executable(formats_splats_tests
+  SOURCES formats/splats/gaussians_test.cc formats/splats/ply_compressed_test.cc formats/splats/ply_header_test.cc
+          formats/splats/ply_inria_test.cc formats/splats/real_data_test.cc formats/splats/splat_io_test.cc
+          formats/splats/splat_test_util.cc formats/splats/spz_test.cc
+  LINK ugs_formats_splats)
+ugs_test_executable(formats_cameras_tests
+  SOURCES formats/cameras/camera_json_test.cc formats/cameras/camera_test.cc formats/cameras/colmap_model_test.cc
+          formats/cameras/image_test.cc formats/cameras/pose_test.cc formats/cameras/queries_test.cc
+          formats/cameras/results_test.cc formats/cameras/test_util.cc formats/cameras/transforms_json_test.cc
+  LINK ugs_formats_cameras nlohmann_json::nlohmann_json)
+ugs_test_executable(formats_map_tests
+  SOURCES formats/map/map_errors_test.cc formats/map/map_field_test.cc formats/map/map_round_trip_test.cc
+          formats/map/map_test_util.cc formats/map/map_vdb_fixture_test.cc
+  LINK ugs_formats_map ugs_openvdb)
+ugs_test_executable(render_tests
+  SOURCES render/rasterizer_test.cc render/splat_math_test.cc render/uncertainty_render_test.cc
+  LINK ugs_render ugs_render_test_support TBB::tbb)
+ugs_test_executable(gradients_tests
+  SOURCES gradients/fisher_test.cc gradients/rasterizer_backward_test.cc
+  LINK ugs_gradients ugs_render_test_support TBB::tbb)
+ugs_test_executable(mapper_tests
+  SOURCES mapper/bake_test.cc mapper/cli_test.cc mapper/image_compare_test.cc mapper/inspect_test.cc
+          mapper/render_command_test.cc mapper/synth_scene_test.cc mapper/uncertainty_evidence_test.cc
+  LINK ugs_mapper ugs_commands nlohmann_json::nlohmann_json)
+ugs_test_executable(pnp_tests
+  SOURCES pnp/covariance_test.cc pnp/degenerate_test.cc pnp/epnp_test.cc pnp/opencv_test.cc pnp/p3p_test.cc
+          pnp/ransac_test.cc pnp/refinement_test.cc pnp/sampling_test.cc
+  LINK ugs_pnp ${OpenCV_LIBS} TBB::tbb)
+ugs_test_executable(match_tests
+  SOURCES match/features_test.cc match/image_matching_test.cc match/match_features_test.cc
+          match/match_test_util.cc match/matcher_test.cc
+  LINK ugs_match ${OpenCV_LIBS} TBB::tbb)
+ugs_test_executable(eval_tests
+  SOURCES eval/gscpr_convert_test.cc eval/pose_eval_test.cc eval/prior_errors_test.cc eval/query_builder_test.cc
+          eval/synthetic_priors_test.cc
+  LINK ugs_eval nlohmann_json::nlohmann_json)
+ugs_test_executable(localize_tests
+  SOURCES localize/embedding_example_test.cc localize/lifting_test.cc localize/localizer_test.cc
+          localize/particles_test.cc localize/photometric_alignment_test.cc localize/small_scene.cc
+          localize/ugs_loc_cli_test.cc
+  LINK ugs_localizer ugs_mapper ugs_eval ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
+
+# The CLI tests run the programs: building a test builds them.
+add_dependencies(mapper_tests ugs-map ugs-loc)
+add_dependencies(localize_tests ugs-loc)

@@ -17,8 +17,8 @@
 #include <vector>
 
 #include "ugs/formats/splat_io.h"
-#include "ugs/mapper/fisher.h"
-#include "ugs/render/projection_jacobian.h"
+#include "ugs/gradients/fisher.h"
+#include "ugs/gradients/projection_jacobian.h"
 #include "ugs/render/rasterizer.h"
 
 namespace {

@@ -23,7 +23,7 @@
 #include "ugs/localize/particles.h"
 #include "ugs/localizer.h"
 #include "ugs/mapper/bake.h"
-#include "ugs/mapper/fisher.h"
+#include "ugs/gradients/fisher.h"
 #include "ugs/mapper/synth_scene.h"
 
 namespace {

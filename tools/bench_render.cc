@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "render/reference_renderer.h"
+#include "render_support/reference_renderer.h"
 #include "ugs/formats/splat_io.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/render/rasterizer.h"

@@ -11,7 +11,7 @@
 #include "ugs/mapper/image_compare.h"
 #include "ugs/mapper/inspect.h"
 #include "ugs/mapper/synth_scene.h"
-#include "ugs/render/render_output.h"
+#include "ugs/commands/render_command.h"
 
 namespace {
 

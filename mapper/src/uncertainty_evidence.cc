@@ -11,12 +11,12 @@
 #include <stdexcept>
 
 #include "ugs/mapper/bake.h"
-#include "ugs/mapper/fisher.h"
+#include "ugs/gradients/fisher.h"
 #include "ugs/mapper/imperfect_map.h"
 #include "ugs/mapper/synth_parts.h"
 #include "ugs/render/projection.h"
-#include "ugs/render/projection_jacobian.h"
-#include "ugs/render/rasterizer_backward.h"
+#include "ugs/gradients/projection_jacobian.h"
+#include "ugs/gradients/rasterizer_backward.h"
 #include "ugs/render/uncertainty_render.h"
 
 namespace ugs {

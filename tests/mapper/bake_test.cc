@@ -16,6 +16,7 @@
 #include "ugs/formats/splat_io.h"
 #include "ugs/mapper/inspect.h"
 #include "ugs/mapper/synth_scene.h"
+#include "ugs/commands/render_command.h"
 #include "ugs/render/render_output.h"
 
 namespace ugs {

@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "render/random_scene.h"
-#include "render/reference_renderer.h"
+#include "render_support/random_scene.h"
+#include "render_support/reference_renderer.h"
 
 namespace ugs {
 namespace {

@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "render/random_scene.h"
-#include "render/reference_renderer.h"
+#include "render_support/random_scene.h"
+#include "render_support/reference_renderer.h"
 
 namespace ugs {
 namespace {

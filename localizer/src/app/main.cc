@@ -9,7 +9,7 @@
 
 #include "localize_command.h"
 #include "eval_command.h"
-#include "ugs/render/render_output.h"
+#include "ugs/commands/render_command.h"
 
 namespace {
 

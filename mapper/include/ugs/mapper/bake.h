@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "ugs/formats/gaussians.h"
-#include "ugs/mapper/fisher.h"
+#include "ugs/gradients/fisher.h"
 
 namespace ugs {
 

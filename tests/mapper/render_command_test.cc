@@ -1,5 +1,6 @@
 // The render-to-file layer shared by ugs-map and ugs-loc
 // (localizer/include/ugs/render/render_output.h).
+#include "ugs/commands/render_command.h"
 #include "ugs/render/render_output.h"
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-#include "ugs/render/rasterizer_backward.h"
+#include "ugs/gradients/rasterizer_backward.h"
 
 #include <gtest/gtest.h>
 
@@ -7,8 +7,8 @@
 #include <cstring>
 #include <random>
 
-#include "render/finite_difference.h"
-#include "render/random_scene.h"
+#include "render_support/finite_difference.h"
+#include "render_support/random_scene.h"
 #include "ugs/render/rasterizer.h"
 #include "ugs/render/splat_math.h"
 

@@ -1,4 +1,4 @@
-#include "render/reference_renderer.h"
+#include "render_support/reference_renderer.h"
 
 #include <algorithm>
 #include <cmath>

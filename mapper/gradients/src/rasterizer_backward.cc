@@ -1,4 +1,4 @@
-#include "ugs/render/rasterizer_backward.h"
+#include "ugs/gradients/rasterizer_backward.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -11,7 +11,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "tile_lists.h"
+#include "ugs/render/internal/tile_lists.h"
 #include "ugs/render/splat_math.h"
 
 namespace ugs {

@@ -1,4 +1,4 @@
-#include "ugs/mapper/fisher.h"
+#include "ugs/gradients/fisher.h"
 
 #include <gtest/gtest.h>
 
@@ -11,9 +11,9 @@
 #include <sstream>
 #include <string>
 
-#include "render/finite_difference.h"
+#include "render_support/finite_difference.h"
 #include "ugs/render/rasterizer.h"
-#include "ugs/render/rasterizer_backward.h"
+#include "ugs/gradients/rasterizer_backward.h"
 
 namespace ugs {
 namespace {

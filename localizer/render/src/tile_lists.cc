@@ -1,4 +1,4 @@
-#include "tile_lists.h"
+#include "ugs/render/internal/tile_lists.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -23,7 +23,7 @@
 #include "ugs/formats/camera.h"
 #include "ugs/formats/gaussians.h"
 #include "ugs/formats/pose.h"
-#include "ugs/render/projection_jacobian.h"
+#include "ugs/gradients/projection_jacobian.h"
 #include "ugs/render/rasterizer.h"
 
 namespace ugs {

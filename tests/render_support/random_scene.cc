@@ -1,4 +1,4 @@
-#include "render/random_scene.h"
+#include "render_support/random_scene.h"
 
 #include <cmath>
 #include <random>

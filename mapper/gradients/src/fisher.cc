@@ -1,4 +1,4 @@
-#include "ugs/mapper/fisher.h"
+#include "ugs/gradients/fisher.h"
 
 #include <tbb/task_arena.h>
 
@@ -7,8 +7,8 @@
 #include <stdexcept>
 
 #include "ugs/render/projection.h"
-#include "ugs/render/projection_jacobian.h"
-#include "ugs/render/rasterizer_backward.h"
+#include "ugs/gradients/projection_jacobian.h"
+#include "ugs/gradients/rasterizer_backward.h"
 
 namespace ugs {
 namespace {

@@ -14,7 +14,7 @@
 #include <stdexcept>
 #include <utility>
 
-#include "tile_lists.h"
+#include "ugs/render/internal/tile_lists.h"
 #include "ugs/render/splat_math.h"
 
 namespace ugs {

@@ -1,9 +1,9 @@
-#include "ugs/render/projection_jacobian.h"
+#include "ugs/gradients/projection_jacobian.h"
 
 #include <algorithm>
 #include <cmath>
 
-#include "tile_lists.h"
+#include "ugs/render/internal/tile_lists.h"
 
 namespace ugs {
 namespace {
