@@ -3,7 +3,7 @@
 # its .cc files only; the map file layer pulls OpenVDB into its one .cc file.
 # ugs_formats is all three.
 add_library(ugs_formats_splats
-  src/gaussians.cc src/ply_compressed.cc src/ply_header.cc src/ply_inria.cc src/splat_io.cc src/spz.cc)
+  src/gaussians.cc src/ply_compressed.cc src/ply_header.cc src/ply_inria.cc src/scaffold_gs.cc src/splat_io.cc src/spz.cc)
 target_include_directories(ugs_formats_splats PUBLIC include PRIVATE src)
 # zstd: .spz version 4 stores its streams as zstd frames (gzip before).
 find_package(zstd CONFIG REQUIRED)
