@@ -1,14 +1,20 @@
-# mapper: offline map building (import, synthesis, inspection, Fisher baking).
+# mapper: offline map building (import, synthesis, inspection, Fisher baking,
+# Scaffold-GS distillation).
 # Reuses the runtime's renderer; the runtime never uses the mapper.
 add_subdirectory(gradients)
 
 add_library(ugs_mapper
   src/bake.cc
   src/disc_cloud_builder.cc
+  src/export.cc
   src/image_compare.cc
   src/imperfect_map.cc
+  src/import.cc
   src/inspect.cc
   src/procedural_texture.cc
+  src/scaffold_distill.cc
+  src/scaffold_distill_anchors.cc
+  src/scaffold_distill_command.cc
   src/synth_layout.cc
   src/synth_scene.cc
   src/synth_trajectory.cc
@@ -16,6 +22,10 @@ add_library(ugs_mapper
   src/uncertainty_evidence.cc)
 target_include_directories(ugs_mapper PUBLIC include PRIVATE src)
 target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_gradients PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
+# The distiller drives the decoder with its intermediates (scaffold_decode.h),
+# and its offsets must round as the decoder's means do (no FMA contraction).
+target_link_libraries(ugs_mapper PRIVATE ugs_render_internal)
+set_source_files_properties(src/scaffold_distill_anchors.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 add_executable(ugs-map src/main.cc)
 target_link_libraries(ugs-map PRIVATE ugs_mapper ugs_commands CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -32,17 +32,27 @@ ugs_test_executable(formats_cameras_tests
   LINK ugs_formats_cameras nlohmann_json::nlohmann_json)
 ugs_test_executable(formats_map_tests
   SOURCES formats/map/map_errors_test.cc formats/map/map_field_test.cc formats/map/map_round_trip_test.cc
-          formats/map/map_test_util.cc formats/map/map_vdb_fixture_test.cc
+          formats/map/map_scaffold_test.cc formats/map/map_test_util.cc formats/map/map_vdb_fixture_test.cc
   LINK ugs_formats_map ugs_openvdb)
+ugs_test_executable(formats_scaffold_tests
+  SOURCES formats/scaffold/cfg_args_test.cc formats/scaffold/pickle_test.cc
+          formats/scaffold/scaffold_checkpoint_test.cc formats/scaffold/scaffold_errors_test.cc
+          formats/scaffold/scaffold_test_util.cc formats/scaffold/torch_archive_test.cc
+  LINK ugs_formats_scaffold ugs_libzip nlohmann_json::nlohmann_json)
 ugs_test_executable(render_tests
-  SOURCES render/rasterizer_test.cc render/splat_math_test.cc render/uncertainty_render_test.cc
-  LINK ugs_render ugs_render_test_support TBB::tbb)
+  SOURCES render/rasterizer_test.cc render/scaffold_decoder_test.cc render/splat_math_test.cc
+          render/uncertainty_render_test.cc
+  LINK ugs_render ugs_render_internal ugs_render_test_support ugs_formats_scaffold nlohmann_json::nlohmann_json
+       TBB::tbb)
 ugs_test_executable(gradients_tests
-  SOURCES gradients/fisher_test.cc gradients/rasterizer_backward_test.cc
-  LINK ugs_gradients ugs_render_test_support TBB::tbb)
+  SOURCES gradients/fisher_test.cc gradients/rasterizer_backward_test.cc gradients/scaffold_backward_test.cc
+          gradients/scaffold_fisher_test.cc
+  LINK ugs_gradients ugs_render_internal ugs_render_test_support TBB::tbb)
 ugs_test_executable(mapper_tests
   SOURCES mapper/bake_test.cc mapper/cli_test.cc mapper/image_compare_test.cc mapper/inspect_test.cc
-          mapper/render_command_test.cc mapper/synth_scene_test.cc mapper/uncertainty_evidence_test.cc
+          mapper/render_command_test.cc mapper/scaffold_distill_test.cc mapper/scaffold_map_test.cc
+          mapper/synth_scene_test.cc
+          mapper/uncertainty_evidence_test.cc
   LINK ugs_mapper ugs_commands nlohmann_json::nlohmann_json)
 ugs_test_executable(pnp_tests
   SOURCES pnp/covariance_test.cc pnp/degenerate_test.cc pnp/epnp_test.cc pnp/opencv_test.cc pnp/p3p_test.cc

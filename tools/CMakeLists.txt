@@ -2,18 +2,26 @@
 # measured in the same run (the machine is noisy: compare ratios). One .cc
 # file each, linked against what it names.
 function(ugs_tool name source)
-  add_executable(${name} ${source} ${UGS_TOOL_EXTRA_SOURCES})
+  add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE ${ARGN} CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
   target_include_directories(${name} SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-  target_compile_definitions(${name} PRIVATE UGS_SHARED_DATA_DIR="${UGS_SHARED_DATA_DIR}")
+  target_compile_definitions(${name} PRIVATE UGS_SHARED_DATA_DIR="${UGS_SHARED_DATA_DIR}"
+                                             UGS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endfunction()
+
+# Synthetic Scaffold-GS models for the benches (never in a production library).
+add_library(ugs_bench_scaffold_models STATIC synthetic_scaffold.cc)
+target_link_libraries(ugs_bench_scaffold_models PUBLIC ugs_render ugs_formats PRIVATE ugs_render_internal)
 
 # The render bench measures against the tests' reference renderer.
 ugs_tool(ugs-bench-render bench_render.cc ugs_render ugs_mapper ugs_formats)
 target_sources(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests/render_support/reference_renderer.cc)
 target_include_directories(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 ugs_tool(ugs-bench-fisher bench_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_formats)
-ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map)
+ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_render_internal
+         ugs_formats ugs_bench_scaffold_models)
+ugs_tool(ugs-bench-scaffold bench_scaffold.cc ugs_render ugs_mapper ugs_formats ugs_bench_scaffold_models)
+ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffold)
 ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
 ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats)
 ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)

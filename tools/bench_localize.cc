@@ -97,7 +97,7 @@ int main(int argc, char** argv) {
   const std::vector<ugs::PosedImage> views = ugs::FisherViews(scene.training_views.images, bake.width);
   const ugs::FisherDiagonal fisher = ugs::AccumulateFisher(scene.imperfect, views, fisher_options);
   ugs::UncertaintyMap map;
-  map.gaussians = scene.imperfect;
+  map.model = scene.imperfect;
   ugs::ReduceFisher(fisher, bake.parameter_groups, bake.lambda, &map.uncertainty, &map.information);
   if (uniform_uncertainty) map.uncertainty.clear();
   std::printf("bake: %zu views at %d px (output %s), %.1f s%s\n", views.size(), bake.width, bake.output.c_str(),

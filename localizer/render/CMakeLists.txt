@@ -7,9 +7,12 @@ add_library(ugs_render
   src/projection.cc
   src/rasterizer.cc
   src/render_output.cc
+  src/scaffold_decoder.cc
+  src/scaffold_prefilter.cc
   src/spherical_harmonics.cc
   src/tile_lists.cc
-  src/uncertainty_render.cc)
+  src/uncertainty_render.cc
+  src/view_gaussians.cc)
 target_include_directories(ugs_render PUBLIC include PRIVATE internal)
 target_link_libraries(ugs_render PUBLIC ugs_formats PRIVATE TBB::tbb)
 # The blending loop relies on vectorisation; these flags do not change its

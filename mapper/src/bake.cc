@@ -11,8 +11,10 @@
 
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/map_file.h"
-#include "ugs/formats/splat_io.h"
+#include "ugs/formats/map_source.h"
+#include "ugs/mapper/import.h"
 #include "ugs/mapper/inspect.h"
+#include "ugs/render/view_gaussians.h"
 
 namespace ugs {
 namespace {
@@ -21,16 +23,6 @@ std::string Join(const std::vector<std::string>& parts) {
   std::string out;
   for (const std::string& part : parts) out += (out.empty() ? "" : ",") + part;
   return out;
-}
-
-// ISO 8601 UTC; SOURCE_DATE_EPOCH (the reproducible-builds convention) fixes
-// it so that the same inputs give byte-identical map files.
-std::string Timestamp() {
-  std::time_t now = std::time(nullptr);
-  if (const char* epoch = std::getenv("SOURCE_DATE_EPOCH")) now = static_cast<std::time_t>(std::atoll(epoch));
-  char text[32];
-  std::strftime(text, sizeof(text), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-  return text;
 }
 
 }  // namespace
@@ -58,16 +50,43 @@ std::vector<std::string> ParameterGroupNames(const std::string& group) {
   if (group == "opacity") return {"opacity_logit"};
   if (group == "colour") return {"f_dc_0", "f_dc_1", "f_dc_2"};
   throw std::invalid_argument("unknown parameter group \"" + group +
-                              "\" (use mean, log_scale, rotation, opacity, colour)");
+                              "\" (use mean, log_scale, rotation, opacity, colour; Scaffold-GS maps: offset, feature)");
 }
+
+namespace {
+
+constexpr const char* kScaffoldGroups[] = {"offset", "feature"};
+
+bool IsScaffoldGroup(const std::string& group) {
+  return std::find(std::begin(kScaffoldGroups), std::end(kScaffoldGroups), group) != std::end(kScaffoldGroups);
+}
+
+// The groups a bake of this model uses; throws std::invalid_argument naming a
+// group the model does not have.
+std::vector<std::string> GroupsFor(SplatModelKind kind, const std::vector<std::string>& requested) {
+  const bool scaffold = kind == SplatModelKind::kScaffoldGs;
+  if (requested.empty()) return scaffold ? std::vector<std::string>{"offset", "feature"} : std::vector<std::string>{"mean"};
+  for (const std::string& group : requested) {
+    if (scaffold && !IsScaffoldGroup(group))
+      throw std::invalid_argument("--params: \"" + group + "\" is not a parameter group of a Scaffold-GS map (use offset, feature)");
+    if (!scaffold && IsScaffoldGroup(group))
+      throw std::invalid_argument("--params: \"" + group +
+                                  "\" is a Scaffold-GS group; this map holds explicit Gaussians (use mean, log_scale, "
+                                  "rotation, opacity, colour)");
+  }
+  return requested;
+}
+
+}  // namespace
 
 std::string BakeOptions::Validate() const {
   if (map_path.empty()) return "--map is required";
   if (cameras_path.empty()) return "--cameras is required";
   if (output_path.empty()) return "--out is required";
-  if (parameter_groups.empty()) return "--params needs at least one parameter group";
+  if (scaffold_iteration < -1) return "--iteration must be an iteration number, got " + std::to_string(scaffold_iteration);
   try {
-    for (const std::string& group : parameter_groups) ParameterGroupNames(group);
+    for (const std::string& group : parameter_groups)
+      if (!IsScaffoldGroup(group)) ParameterGroupNames(group);
     ParseFisherOutput(output);
   } catch (const std::invalid_argument& e) {
     return e.what();
@@ -102,31 +121,119 @@ void ReduceFisher(const FisherDiagonal& fisher, const std::vector<std::string>& 
   }
 }
 
+void ReduceScaffoldFisher(const ScaffoldFisherDiagonal& fisher, const std::vector<std::string>& parameter_groups,
+                          double lambda, std::vector<float>* uncertainty, std::vector<float>* information) {
+  bool use_offset = false, use_feature = false;
+  for (const std::string& group : parameter_groups) {
+    if (group == "offset") use_offset = true;
+    else if (group == "feature") use_feature = true;
+    else throw std::invalid_argument("unknown Scaffold-GS parameter group \"" + group + "\" (use offset, feature)");
+  }
+  const std::size_t k = fisher.n_offsets, f = fisher.feat_dim;
+  uncertainty->assign(fisher.num_anchors * k, 0.0f);
+  information->assign(fisher.num_anchors * k, 0.0f);
+  for (std::size_t a = 0; a < fisher.num_anchors; ++a) {
+    // The anchor's share: the same for its k Gaussians.
+    double feature_variance = 0, feature_info = 0;
+    if (use_feature) {
+      for (std::size_t i = 0; i < f; ++i) {
+        feature_variance += 1.0 / (fisher.features[a * f + i] + lambda);
+        feature_info += fisher.features[a * f + i];
+      }
+    }
+    for (std::size_t j = 0; j < k; ++j) {
+      double variance = feature_variance, info = feature_info;
+      if (use_offset) {
+        for (int c = 0; c < 3; ++c) {
+          const double h = fisher.offsets[(a * k + j) * 3 + c];
+          variance += 1.0 / (h + lambda);
+          info += h;
+        }
+      }
+      (*uncertainty)[a * k + j] = static_cast<float>(variance);
+      (*information)[a * k + j] = static_cast<float>(info);
+    }
+  }
+}
+
+std::pair<std::string, std::string> ScaffoldFisherCsvPaths(const std::string& path) {
+  const std::filesystem::path p(path);
+  const std::string stem = (p.parent_path() / p.stem()).string();
+  const std::string extension = p.has_extension() ? p.extension().string() : ".csv";
+  return {stem + "_offsets" + extension, stem + "_features" + extension};
+}
+
+namespace {
+
+// The explicit map's information and its reduction.
+void BakeGaussians(const BakeOptions& options, const GaussianCloud& cloud, const std::vector<PosedImage>& views,
+                   const std::function<void(int, int)>& progress, UncertaintyMap* map, BakeReport* report) {
+  FisherOptions fisher_options;
+  fisher_options.output = ParseFisherOutput(options.output);
+  fisher_options.render.num_threads = options.num_threads;
+  const FisherDiagonal fisher = AccumulateFisher(cloud, views, fisher_options, progress);
+  if (!options.fisher_csv_path.empty()) {
+    WriteFisherCsv(options.fisher_csv_path, fisher);
+    report->fisher_csv_paths = {options.fisher_csv_path};
+  }
+  ReduceFisher(fisher, report->parameter_groups, options.lambda, &map->uncertainty, &map->information);
+}
+
+void BakeScaffold(const BakeOptions& options, const ScaffoldGsModel& model, const std::vector<PosedImage>& views,
+                  const std::function<void(int, int)>& progress, UncertaintyMap* map, BakeReport* report) {
+  ScaffoldFisherOptions fisher_options;
+  fisher_options.output = ParseFisherOutput(options.output);
+  fisher_options.render.num_threads = options.num_threads;
+  fisher_options.decode = DecodeOptionsFor(fisher_options.render);
+  const ScaffoldFisherDiagonal fisher = AccumulateScaffoldFisher(model, views, fisher_options, progress);
+  if (!options.fisher_csv_path.empty()) {
+    const auto [offsets, features] = ScaffoldFisherCsvPaths(options.fisher_csv_path);
+    WriteScaffoldFisherCsv(offsets, features, fisher);
+    report->fisher_csv_paths = {offsets, features};
+  }
+  ReduceScaffoldFisher(fisher, report->parameter_groups, options.lambda, &map->uncertainty, &map->information);
+  report->num_anchors = model.num_anchors();
+  report->kept_fraction = fisher.mean_kept_fraction;
+  map->provenance.kept_fraction = fisher.mean_kept_fraction;
+}
+
+}  // namespace
+
 BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>& progress) {
   if (const std::string error = options.Validate(); !error.empty()) throw std::invalid_argument(error);
   const CameraSet cameras = ReadCameraSet(options.cameras_path);
   if (cameras.images.empty())
     throw std::invalid_argument(options.cameras_path + ": the camera set has no views");
-  SplatFormat format = SplatFormat::kInriaPly;
-  UncertaintyMap map;
-  map.gaussians = ReadSplatFile(options.map_path, &format);
+  MapSourceOptions source_options;
+  source_options.scaffold_iteration = options.scaffold_iteration;
+  MapSource source;
+  UncertaintyMap map = ReadMapSource(options.map_path, source_options, &source);
+  // A map file (say, an import) is baked anew from its Gaussians; the
+  // provenance keeps where they first came from.
+  const MapProvenance read = map.provenance;
+  map.uncertainty.clear();
+  map.information.clear();
+  map.provenance = {};
+  map.provenance.source = read.source.empty() ? options.map_path : read.source;
+  map.provenance.source_format = read.source_format.empty() ? source.format : read.source_format;
 
   BakeReport report;
-  report.num_gaussians = map.gaussians.size();
+  const SplatModelKind kind = KindOf(map.model);
+  report.model = SplatModelKindName(kind);
+  report.parameter_groups = GroupsFor(kind, options.parameter_groups);
+  report.num_gaussians = NumElements(map.model);
   report.num_views = static_cast<int>(cameras.images.size());
   const std::vector<PosedImage> views = FisherViews(cameras.images, options.width);
   report.fisher_width = views.front().camera.width;
   report.fisher_height = views.front().camera.height;
 
-  FisherOptions fisher_options;
-  fisher_options.output = ParseFisherOutput(options.output);
-  fisher_options.render.num_threads = options.num_threads;
   const auto start = std::chrono::steady_clock::now();
-  const FisherDiagonal fisher = AccumulateFisher(map.gaussians, views, fisher_options, progress);
+  if (const auto* scaffold = std::get_if<ScaffoldGsModel>(&map.model)) {
+    BakeScaffold(options, *scaffold, views, progress, &map, &report);
+  } else {
+    BakeGaussians(options, std::get<GaussianCloud>(map.model), views, progress, &map, &report);
+  }
   report.fisher_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (!options.fisher_csv_path.empty()) WriteFisherCsv(options.fisher_csv_path, fisher);
-
-  ReduceFisher(fisher, options.parameter_groups, options.lambda, &map.uncertainty, &map.information);
   for (float info : map.information) report.num_unconstrained += info == 0.0f;
   const std::vector<double> values(map.uncertainty.begin(), map.uncertainty.end());
   report.uncertainty_p5 = Percentile(values, 5);
@@ -135,18 +242,20 @@ BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>&
 
   map.voxel_size = options.voxel_size;
   MapProvenance& provenance = map.provenance;
-  provenance.source = options.map_path;
-  provenance.source_format = SplatFormatName(format);
   provenance.num_views = report.num_views;
   provenance.cameras = options.cameras_path;
-  provenance.parameter_set = Join(options.parameter_groups);
+  provenance.parameter_set = Join(report.parameter_groups);
   provenance.output = options.output;
   provenance.lambda = options.lambda;
   provenance.uncertainty_definition =
-      "sum over the parameter set of 1 / (H + lambda), H the diagonal Fisher information of the " + options.output +
-      " renders of the views at " + std::to_string(report.fisher_width) + " px wide";
+      std::string(kind == SplatModelKind::kScaffoldGs
+                      ? "per neural Gaussian, sum over the parameters it is a function of (its offset, its anchor's "
+                        "feature) in the parameter set of 1 / (H + lambda)"
+                      : "sum over the parameter set of 1 / (H + lambda)") +
+      ", H the diagonal Fisher information of the " + options.output + " renders of the views at " +
+      std::to_string(report.fisher_width) + " px wide";
   provenance.created_by = "ugs-map bake";
-  provenance.created_at = Timestamp();
+  provenance.created_at = ProvenanceTimestamp();
   const auto write_start = std::chrono::steady_clock::now();
   WriteMapFile(options.output_path, map);
   report.write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - write_start).count();
@@ -155,15 +264,27 @@ BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>&
 }
 
 std::string DescribeBakeReport(const BakeOptions& options, const BakeReport& report) {
-  char text[768];
+  const bool scaffold = report.model == SplatModelKindName(SplatModelKind::kScaffoldGs);
+  char what[160];
+  if (scaffold) {
+    std::snprintf(what, sizeof(what), "%zu neural Gaussians of %zu Scaffold-GS anchors (params %s; %.0f%% kept per view)",
+                  report.num_gaussians, report.num_anchors, Join(report.parameter_groups).c_str(),
+                  100 * report.kept_fraction);
+  } else {
+    std::snprintf(what, sizeof(what), "%zu Gaussians (params %s)", report.num_gaussians,
+                  Join(report.parameter_groups).c_str());
+  }
+  char text[1024];
   std::snprintf(text, sizeof(text),
-                "baked %zu Gaussians over %d views (%dx%d, %s) in %.1f s; uncertainty p5 %.3g, median %.3g, p95 %.3g; "
-                "%zu Gaussians unconstrained by any view; wrote %s (%.1f MB) in %.2f s",
-                report.num_gaussians, report.num_views, report.fisher_width, report.fisher_height,
-                options.output.c_str(), report.fisher_seconds, report.uncertainty_p5, report.uncertainty_p50,
-                report.uncertainty_p95, report.num_unconstrained, options.output_path.c_str(),
+                "baked %s over %d views (%dx%d, %s) in %.1f s; uncertainty p5 %.3g, median %.3g, p95 %.3g; "
+                "%zu %s unconstrained by any view; wrote %s (%.1f MB) in %.2f s",
+                what, report.num_views, report.fisher_width, report.fisher_height, options.output.c_str(),
+                report.fisher_seconds, report.uncertainty_p5, report.uncertainty_p50, report.uncertainty_p95,
+                report.num_unconstrained, scaffold ? "neural Gaussians" : "Gaussians", options.output_path.c_str(),
                 report.file_bytes / 1e6, report.write_seconds);
-  return text;
+  std::string out = text;
+  for (const std::string& csv : report.fisher_csv_paths) out += "; Fisher diagonal -> " + csv;
+  return out;
 }
 
 }  // namespace ugs

@@ -1,6 +1,6 @@
-// ugs-map: the offline program (built-in scene, rendering, inspection,
-// comparison; later Fisher baking and training). main only parses and prints:
-// each subcommand's work is a library function (docs/cli.md).
+// ugs-map: the offline program (built-in scene, import, rendering,
+// inspection, export, comparison, Fisher baking). main only parses and
+// prints: each subcommand's work is a library function (docs/cli.md).
 #include <CLI/CLI.hpp>
 #include <cstdint>
 #include <exception>
@@ -8,8 +8,11 @@
 #include <string>
 
 #include "ugs/mapper/bake.h"
+#include "ugs/mapper/export.h"
 #include "ugs/mapper/image_compare.h"
+#include "ugs/mapper/import.h"
 #include "ugs/mapper/inspect.h"
+#include "ugs/mapper/scaffold_distill.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/commands/render_command.h"
 
@@ -76,20 +79,48 @@ int main(int argc, char** argv) {
   CLI::App* render = app.add_subcommand("render", "Render a splat file from a CAMERA.json camera to PNG or EXR");
   ugs::AddRenderCommandOptions(render, &render_options);
 
+  const std::string any_map = "Map: map file (.vdb), splat file (INRIA PLY, compressed PLY, .spz) or Scaffold-GS folder";
+  const std::string iteration_help = "Scaffold-GS folders: read point_cloud/iteration_N (default: the highest)";
+
+  ugs::ImportOptions import_options;
+  CLI::App* import = app.add_subcommand("import", "Write any map source as a map file (.vdb) for ugs-loc");
+  import->add_option("source", import_options.source_path, any_map)->required();
+  import->add_option("--out", import_options.output_path, "Map file to write (.vdb)")->required();
+  import->add_option("--iteration", import_options.scaffold_iteration, iteration_help);
+
   std::string inspect_path;
-  CLI::App* inspect = app.add_subcommand("inspect", "Print a JSON summary of a splat file or baked map");
-  inspect->add_option("file", inspect_path, "Splat file (INRIA PLY, compressed PLY, .spz) or baked map (.vdb)")
-      ->required();
+  ugs::InspectOptions inspect_options;
+  CLI::App* inspect = app.add_subcommand("inspect", "Print a JSON summary of a map");
+  inspect->add_option("file", inspect_path, any_map)->required();
+  inspect->add_option("--iteration", inspect_options.scaffold_iteration, iteration_help);
+  inspect->add_option("--cameras", inspect_options.cameras_path,
+                      "Scaffold-GS maps: also measure the kept fraction at these views (transforms.json or COLMAP)");
+
+  ugs::ExportOptions export_options;
+  CLI::App* export_command =
+      app.add_subcommand("export", "Write a map as an INRIA 3DGS PLY (Scaffold-GS: decoded at one view or merged)");
+  export_command->add_option("--map", export_options.map_path, any_map)->required();
+  export_command->add_option("--iteration", export_options.scaffold_iteration, iteration_help);
+  export_command->add_option("--out", export_options.output_path, "PLY to write")->required();
+  export_command->add_option("--camera", export_options.camera_path,
+                             "Scaffold-GS: the neural Gaussians decoded at this view (CAMERA.json)");
+  export_command->add_option("--cameras", export_options.cameras_path,
+                             "Scaffold-GS: merged over these views (transforms.json or COLMAP), SH fitted");
+  export_command->add_option("--sh-degree", export_options.sh_degree, "Merged exports: SH degree fitted (0..3)");
+  export_command->add_option("--near", export_options.near_plane, "Decoder prefilter near plane");
+  export_command->add_option("--threads", export_options.num_threads, "Threads (0: all cores)");
 
   ugs::BakeOptions bake_options;
   CLI::App* bake =
       app.add_subcommand("bake", "Bake per-Gaussian Fisher uncertainty into a map file (docs/uncertainty.md)");
-  bake->add_option("--map", bake_options.map_path, "Splat file: INRIA PLY, compressed PLY or .spz")->required();
+  bake->add_option("--map", bake_options.map_path, any_map)->required();
+  bake->add_option("--iteration", bake_options.scaffold_iteration, iteration_help);
   bake->add_option("--cameras", bake_options.cameras_path, "Training views: transforms.json or COLMAP model")
       ->required();
   bake->add_option("--out", bake_options.output_path, "Baked map file (.vdb)")->required();
   bake->add_option("--params", bake_options.parameter_groups,
-                   "Parameter groups of the uncertainty: mean, log_scale, rotation, opacity, colour")
+                   "Parameter groups of the uncertainty: mean, log_scale, rotation, opacity, colour (default mean); "
+                   "Scaffold-GS: offset, feature (default both)")
       ->delimiter(',');
   bake->add_option("--lambda", bake_options.lambda, "Damping: variance = 1 / (information + lambda)");
   bake->add_option("--output", bake_options.output, "Likelihood on: rgb, depth or rgb+depth");
@@ -97,7 +128,23 @@ int main(int argc, char** argv) {
   bake->add_option("--voxel-size", bake_options.voxel_size, "Uncertainty field voxel size (0: automatic)");
   bake->add_option("--threads", bake_options.num_threads, "Threads (0: all cores)");
   bake->add_option("--export-fisher", bake_options.fisher_csv_path,
-                   "Also write the Fisher diagonal as CSV (one row per Gaussian)");
+                   "Also write the Fisher diagonal as CSV (one row per Gaussian; Scaffold-GS: F_offsets.csv and "
+                   "F_features.csv)");
+
+  ugs::DistillCommandOptions distill_options;
+  CLI::App* distill = app.add_subcommand(
+      "distill", "Fit a Scaffold-GS model to an explicit map at the cameras' views and write it as a map file (.vdb)");
+  distill->add_option("--map", distill_options.map_path, "Explicit map: splat file or map file holding Gaussians")
+      ->required();
+  distill->add_option("--cameras", distill_options.cameras_path, "Views to fit at: transforms.json or COLMAP model")
+      ->required();
+  distill->add_option("--out", distill_options.output_path, "Map file to write (.vdb)")->required();
+  distill->add_option("--iterations", distill_options.distill.iterations, "Adam steps, one view each")
+      ->check(CLI::NonNegativeNumber);
+  distill->add_option("--seed", distill_options.distill.seed, "Random seed; the same seed writes the same model");
+  distill->add_option("--threads", distill_options.distill.num_threads, "Threads (0: all cores)");
+  distill->add_option("--voxel-size", distill_options.distill.voxel_size,
+                      "Anchor voxel edge (0: automatic, about n_offsets Gaussians per voxel)");
 
   std::string compare_a, compare_b;
   CLI::App* compare = app.add_subcommand("compare", "Print the PSNR between two images of the same size");
@@ -125,7 +172,25 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*inspect) {
-      std::cout << ugs::InspectSplatFile(inspect_path) << std::endl;
+      std::cout << ugs::InspectMap(inspect_path, inspect_options) << std::endl;
+      return 0;
+    }
+    if (*import) {
+      std::cout << ugs::DescribeImportReport(import_options, ugs::Import(import_options)) << std::endl;
+      return 0;
+    }
+    if (*export_command) {
+      const ugs::ExportReport report = ugs::Export(export_options, [](int done, int total) {
+        if (done == total || done % 10 == 0) std::cerr << "\rugs-map export: view " << done << "/" << total << std::flush;
+      });
+      if (report.num_views > 1) std::cerr << "\n";
+      for (const std::string& note : report.notes) std::cerr << "ugs-map export: note: " << note << "\n";
+      std::cout << ugs::DescribeExportReport(export_options, report) << std::endl;
+      return 0;
+    }
+    if (*distill) {
+      std::cout << ugs::DescribeDistillCommandReport(distill_options, ugs::RunDistillCommand(distill_options))
+                << std::endl;
       return 0;
     }
     if (*compare) {

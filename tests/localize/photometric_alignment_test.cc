@@ -18,7 +18,7 @@ using namespace test;  // the shared small scene, Photo, CentreError, AngleDeg
 
 TEST(PhotometricAlignment, ConvergesFromAnOffsetStart) {
   const SmallScene& s = GetSmallScene();
-  Renderer renderer;
+  MapRenderer renderer;
   for (int view : {1, 4}) {
     const Rigid3d truth = s.scene.query_views.images[view].cam_from_world;
     const Image photo = Photo(s, truth);
@@ -46,7 +46,7 @@ TEST(PhotometricAlignment, MultiStartIsDeterministicAndNoWorse) {
   const Rigid3d start = PerturbPose(truth, 0.08, 3.0, PerturbationFrame::kCameraCentre, 3);
   PhotometricAlignmentOptions o;
   o.seed = 5;
-  Renderer renderer;
+  MapRenderer renderer;
   o.render.num_threads = 1;
   const PhotometricAlignmentSummary a = AlignPhotometric(renderer, s.scene.clean, s.camera, photo, start, o);
   o.render.num_threads = 2;
@@ -62,7 +62,7 @@ TEST(PhotometricAlignment, MultiStartIsDeterministicAndNoWorse) {
 TEST(PhotometricAlignment, NothingToAlignKeepsTheStart) {
   const SmallScene& s = GetSmallScene();
   const Rigid3d truth = s.scene.query_views.images[1].cam_from_world;
-  Renderer renderer;
+  MapRenderer renderer;
   PhotometricAlignmentOptions o;
   o.search_candidates = 8;
 
@@ -83,7 +83,7 @@ TEST(PhotometricAlignment, NothingToAlignKeepsTheStart) {
 
 TEST(PhotometricAlignment, RejectsBadOptionsAndSizes) {
   const SmallScene& s = GetSmallScene();
-  Renderer renderer;
+  MapRenderer renderer;
   const Rigid3d pose = s.scene.query_views.images[0].cam_from_world;
   const Image photo = Photo(s, pose);
   auto expect = [&](const char* field, auto change) {
@@ -112,7 +112,7 @@ TEST(PhotometricAlignment, RejectsBadOptionsAndSizes) {
 TEST(Localizer, FallsBackToPhotometricAlignmentWhenMatchingFails) {
   const SmallScene& s = GetSmallScene();
   UncertaintyMap map;
-  map.gaussians = s.scene.clean;
+  map.model = s.scene.clean;
   const Localizer localizer(
       std::move(map), MakeCallbackMatcher("nothing", [](const Image&, const Image&) { return std::vector<Match2D>{}; }));
   const Rigid3d truth = s.scene.query_views.images[3].cam_from_world;

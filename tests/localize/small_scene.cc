@@ -13,7 +13,7 @@ const SmallScene& GetSmallScene() {
     s->scene = MakeSynthScene(options);
     s->camera = SynthCamera(options);
     UncertaintyMap map;
-    map.gaussians = s->scene.clean;
+    map.model = s->scene.clean;
     s->localizer = std::make_shared<Localizer>(std::move(map));
     return s;
   }();

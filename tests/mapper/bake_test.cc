@@ -66,7 +66,7 @@ TEST_F(BakeTest, WritesAMapWhoseUncertaintyIsTheDampedInverseFisher) {
 
   const UncertaintyMap map = ReadMapFile(options.output_path);
   ASSERT_EQ(map.uncertainty.size(), scene_.clean.size());
-  EXPECT_EQ(map.gaussians.means, scene_.clean.means);
+  EXPECT_EQ(std::get<GaussianCloud>(map.model).means, scene_.clean.means);
   EXPECT_EQ(map.provenance.num_views, 12);
   EXPECT_EQ(map.provenance.parameter_set, "mean");
   EXPECT_EQ(map.provenance.source_format, "3dgs-ply");
@@ -92,7 +92,7 @@ TEST_F(BakeTest, WritesAMapWhoseUncertaintyIsTheDampedInverseFisher) {
   }
   EXPECT_EQ(checked, 50u);
 
-  const nlohmann::json summary = nlohmann::json::parse(InspectSplatFile(options.output_path));
+  const nlohmann::json summary = nlohmann::json::parse(InspectMap(options.output_path));
   EXPECT_EQ(summary["format"], "ugs-map");
   EXPECT_EQ(summary["count"], scene_.clean.size());
   EXPECT_TRUE(summary["uncertainty"].contains("p50"));

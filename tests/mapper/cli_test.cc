@@ -272,8 +272,84 @@ TEST_F(CliTest, DistortedCameraRendersThePinholeAndSaysSo) {
   EXPECT_EQ(ReadText(Work() / "d.png"), ReadText(Scene() / "query" / "images" / "0000.png"));
 }
 
+fs::path ScaffoldFixture(const std::string& name) {
+  return fs::path(UGS_SOURCE_DIR) / "tests/fixtures/scaffold_gs" / name;
+}
+
+TEST_F(CliTest, ScaffoldFolderThroughEveryCommand) {
+  const fs::path folder = ScaffoldFixture("default");
+  const std::string camera = (folder / "expected" / "view_1.camera.json").string();
+  const std::string map = (Work() / "scaffold.vdb").string();
+  const RunResult import = RunProgram(UgsMap(), "import '" + folder.string() + "' --out '" + map + "'", Work());
+  ASSERT_EQ(import.exit_code, 0) << import.err;
+  EXPECT_NE(import.out.find("Scaffold-GS anchors"), std::string::npos) << import.out;
+  EXPECT_NE(import.out.find("iteration 30000"), std::string::npos) << import.out;
+
+  const RunResult older =
+      RunProgram(UgsMap(), "inspect '" + folder.string() + "' --iteration 7000", Work());
+  ASSERT_EQ(older.exit_code, 0) << older.err;
+  EXPECT_EQ(nlohmann::json::parse(older.out)["iteration"], 7000);
+  const RunResult inspect = RunProgram(UgsMap(), "inspect '" + map + "'", Work());
+  ASSERT_EQ(inspect.exit_code, 0) << inspect.err;
+  const nlohmann::json summary = nlohmann::json::parse(inspect.out);
+  EXPECT_EQ(summary["model"], "scaffold-gs");
+  EXPECT_EQ(summary["offsets_per_anchor"], 10);
+
+  // Both programs render the folder and the map file to the same bytes.
+  const std::string a = (Work() / "scaffold_folder.png").string(), b = (Work() / "scaffold_map.png").string();
+  const std::string c = (Work() / "scaffold_loc.png").string();
+  const RunResult render = RunProgram(UgsMap(), "render " + MapArgs(folder.string(), camera, a) + " --near 0.2", Work());
+  ASSERT_EQ(render.exit_code, 0) << render.err;
+  EXPECT_NE(render.out.find("neural Gaussians decoded from"), std::string::npos) << render.out;
+  ASSERT_EQ(RunProgram(UgsMap(), "render " + MapArgs(map, camera, b) + " --near 0.2", Work()).exit_code, 0);
+  ASSERT_EQ(RunProgram(UgsLoc(), "render " + MapArgs(map, camera, c) + " --near 0.2", Work()).exit_code, 0);
+  EXPECT_EQ(ReadText(a), ReadText(b));
+  EXPECT_EQ(ReadText(a), ReadText(c));
+
+  const std::string ply = (Work() / "scaffold_export.ply").string();
+  const RunResult exported =
+      RunProgram(UgsMap(), "export --map '" + map + "' --camera '" + camera + "' --near 0.2 --out '" + ply + "'", Work());
+  ASSERT_EQ(exported.exit_code, 0) << exported.err;
+  // The export renders as the map does from that view.
+  const std::string d = (Work() / "scaffold_export.png").string();
+  ASSERT_EQ(RunProgram(UgsMap(), "render " + MapArgs(ply, camera, d) + " --near 0.2", Work()).exit_code, 0);
+  EXPECT_EQ(ReadText(a), ReadText(d));
+}
+
+TEST_F(CliTest, BrokenScaffoldFoldersFailWithOneLineNamingTheFile) {
+  const fs::path broken = Work() / "broken_scaffold";
+  fs::remove_all(broken);
+  fs::copy(ScaffoldFixture("default"), broken, fs::copy_options::recursive);
+  const fs::path iteration = broken / "point_cloud" / "iteration_30000";
+  const std::string mlp = (iteration / "cov_mlp.pt").string();
+  const std::string bytes = ReadText(mlp);
+  std::ofstream(mlp, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  const std::string camera = (ScaffoldFixture("default") / "expected" / "view_0.camera.json").string();
+  const std::string out = (Work() / "x.png").string();
+  struct Case {
+    fs::path program;
+    std::string args, must_name;
+  };
+  const Case cases[] = {
+      {UgsMap(), "import '" + broken.string() + "' --out '" + (Work() / "b.vdb").string() + "'", "cov_mlp.pt"},
+      {UgsMap(), "render " + MapArgs(broken.string(), camera, out), "cov_mlp.pt"},
+      {UgsLoc(), "render " + MapArgs(broken.string(), camera, out), "cov_mlp.pt"},
+      {UgsMap(), "inspect '" + broken.string() + "' --iteration 123", "123"},
+      {UgsMap(), "inspect '" + Work().string() + "'", "not a Scaffold-GS output folder"},
+      {UgsMap(), "export --map '" + ScaffoldFixture("default").string() + "' --out '" + (Work() / "e.ply").string() + "'",
+       "--camera"},
+  };
+  for (const Case& c : cases) {
+    const RunResult result = RunProgram(c.program, c.args, Work());
+    EXPECT_EQ(result.exit_code, 1) << c.args;
+    EXPECT_EQ(LineCount(result.err), 1) << c.args << "\n" << result.err;
+    EXPECT_NE(result.err.find(c.must_name), std::string::npos) << c.args << "\n" << result.err;
+  }
+}
+
 TEST_F(CliTest, HelpEverywhere) {
-  for (const char* args : {"--help", "synth --help", "render --help", "inspect --help", "compare --help"}) {
+  for (const char* args : {"--help", "synth --help", "render --help", "inspect --help", "compare --help",
+                           "import --help", "export --help", "bake --help"}) {
     const RunResult help = RunProgram(UgsMap(), args, Work());
     EXPECT_EQ(help.exit_code, 0) << args;
     EXPECT_NE(help.out.find("Usage"), std::string::npos) << args;

@@ -66,11 +66,11 @@ TEST(InspectTest, FileSummaryHasTheContractKeysInOrderAndCorrectValues) {
       std::filesystem::temp_directory_path() / ("ugs_inspect_test_" + std::to_string(::getpid()) + ".ply");
   const GaussianCloud cloud = RankedCloud();
   WriteInriaPly(path.string(), cloud);
-  const nlohmann::ordered_json summary = nlohmann::ordered_json::parse(InspectSplatFile(path.string()));
+  const nlohmann::ordered_json summary = nlohmann::ordered_json::parse(InspectMap(path.string()));
 
   std::vector<std::string> keys;
   for (const auto& item : summary.items()) keys.push_back(item.key());
-  const std::vector<std::string> contract = {"file", "format", "count", "sh_degree", "bounds", "opacity",
+  const std::vector<std::string> contract = {"file", "format", "model", "count", "sh_degree", "bounds", "opacity",
                                              "scale_max", "scale_min", "file_size_bytes", "memory_bytes"};
   EXPECT_EQ(keys, contract);
 
@@ -110,7 +110,7 @@ TEST(InspectTest, EmptyCloudHasNullDistributions) {
 
 TEST(InspectTest, MissingFileThrowsNamingIt) {
   try {
-    InspectSplatFile("/no/such/map.ply");
+    InspectMap("/no/such/map.ply");
     FAIL() << "expected a throw";
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("/no/such/map.ply"), std::string::npos) << e.what();
@@ -133,7 +133,7 @@ TEST(InspectTest, RealSplatsFromTheSharedData) {
   for (const auto& [name, count] : files) {
     const std::filesystem::path path = splats / name;
     if (!std::filesystem::exists(path)) continue;
-    const nlohmann::json summary = nlohmann::json::parse(InspectSplatFile(path.string()));
+    const nlohmann::json summary = nlohmann::json::parse(InspectMap(path.string()));
     EXPECT_EQ(summary["count"], count) << name;
     EXPECT_EQ(summary["sh_degree"], 0) << name;
     const auto& opacity = summary["opacity"];

@@ -8,10 +8,10 @@
 #include <stdexcept>
 
 #include "ugs/formats/camera_set.h"
-#include "ugs/formats/map_file.h"
-#include "ugs/formats/splat_io.h"
+#include "ugs/formats/map_source.h"
 #include "ugs/render/render_output.h"
 #include "ugs/render/uncertainty_render.h"
+#include "ugs/render/view_gaussians.h"
 
 namespace ugs {
 namespace {
@@ -62,6 +62,9 @@ std::string RenderCommandOptions::Validate() const {
     return out.str();
   }
   if (num_threads < 0) return "--threads must be >= 0 (is " + std::to_string(num_threads) + ").";
+  if (scaffold_iteration < -1)
+    return "--iteration must be an iteration number, or -1 for the highest (is " +
+           std::to_string(scaffold_iteration) + ").";
   if (uncertainty_composite != "paper" && uncertainty_composite != "released")
     return "--uncertainty must be paper or released (is " + uncertainty_composite + ").";
   return "";
@@ -90,40 +93,41 @@ RenderCommandReport RunRenderCommand(const RenderCommandOptions& options) {
     camera = camera.WithoutDistortion();
   }
 
-  GaussianCloud cloud;
-  std::vector<float> per_gaussian_uncertainty;
-  if (IsMapFile(options.map_path)) {
-    UncertaintyMap map = ReadMapFile(options.map_path);
-    cloud = std::move(map.gaussians);
-    per_gaussian_uncertainty = std::move(map.uncertainty);
-    report.map_format = "ugs-map";
-  } else {
-    if (options.colormap)
-      throw std::invalid_argument(options.map_path + ": --colormap needs a baked map (ugs-map bake); this is a splat file");
-    SplatFormat format = SplatFormat::kInriaPly;
-    cloud = ReadSplatFile(options.map_path, &format);
-    report.map_format = SplatFormatName(format);
-  }
-  report.num_gaussians = cloud.size();
-  report.sh_degree = cloud.sh_degree;
+  MapSourceOptions source_options;
+  source_options.scaffold_iteration = options.scaffold_iteration;
+  MapSource source;
+  const UncertaintyMap map = ReadMapSource(options.map_path, source_options, &source);
+  if (options.colormap && map.uncertainty.empty())
+    throw std::invalid_argument(options.map_path +
+                                ": --colormap needs a baked map (ugs-map bake); this map has no uncertainty");
+  report.map_format = source.format;
+  report.model = SplatModelKindName(KindOf(map.model));
   report.width = camera.width;
   report.height = camera.height;
 
   RenderResult render;
-  Renderer renderer;
-  if (per_gaussian_uncertainty.empty()) {
-    renderer.Render(cloud, camera, camera_json.cam_from_world, ToRenderOptions(options), {}, &render, &report.summary);
-    WriteRenderResult(options.output_path, render);
-    return report;
-  }
+  MapRenderer renderer;
   std::vector<float> uncertainty;
-  RenderWithUncertainty(renderer, cloud, per_gaussian_uncertainty, camera, camera_json.cam_from_world,
-                        ToRenderOptions(options), ParseUncertaintyComposite(options.uncertainty_composite), &render,
-                        &uncertainty, &report.summary);
-  // The depth-weighted composite served U; the file holds U itself.
-  render.num_extra = 0;
-  render.extra.clear();
-  WriteRenderResult(options.output_path, render, &uncertainty);
+  const RenderOptions render_options = ToRenderOptions(options);
+  if (map.uncertainty.empty()) {
+    renderer.Render(map.model, camera, camera_json.cam_from_world, render_options, &render, &report.summary);
+  } else {
+    renderer.RenderWithUncertainty(map.model, map.uncertainty, camera, camera_json.cam_from_world, render_options,
+                                   ParseUncertaintyComposite(options.uncertainty_composite), &render, &uncertainty,
+                                   &report.summary);
+    // The depth-weighted composite served U; the file holds U itself.
+    render.num_extra = 0;
+    render.extra.clear();
+  }
+  const GaussianCloud& rendered = renderer.view().cloud();
+  report.num_gaussians = rendered.size();
+  report.sh_degree = rendered.sh_degree;
+  if (const auto* scaffold = std::get_if<ScaffoldGsModel>(&map.model)) {
+    report.num_anchors = scaffold->num_anchors();
+    report.num_visible_anchors = renderer.view().decode_summary().num_visible_anchors;
+    report.decode_ms = renderer.view().decode_summary().total_ms;
+  }
+  WriteRenderResult(options.output_path, render, uncertainty.empty() ? nullptr : &uncertainty);
   if (options.colormap) {
     report.colormap_path = ColormapPath(options.output_path);
     WritePng(report.colormap_path, UncertaintyColormap(uncertainty, render));
@@ -133,9 +137,18 @@ RenderCommandReport RunRenderCommand(const RenderCommandOptions& options) {
 
 std::string DescribeRenderReport(const RenderCommandOptions& options, const RenderCommandReport& report) {
   char line[512];
-  std::snprintf(line, sizeof(line), "rendered %dx%d from %zu Gaussians (%s, SH degree %d) in %.1f ms, %zu visible -> %s",
-                report.width, report.height, report.num_gaussians, report.map_format.c_str(), report.sh_degree,
-                report.summary.total_ms, report.summary.num_visible, options.output_path.c_str());
+  if (report.model == SplatModelKindName(SplatModelKind::kScaffoldGs)) {
+    std::snprintf(line, sizeof(line),
+                  "rendered %dx%d from %zu neural Gaussians decoded from %zu of %zu anchors (%s) in %.1f ms "
+                  "(decode %.1f ms), %zu visible -> %s",
+                  report.width, report.height, report.num_gaussians, report.num_visible_anchors, report.num_anchors,
+                  report.map_format.c_str(), report.summary.total_ms + report.decode_ms, report.decode_ms,
+                  report.summary.num_visible, options.output_path.c_str());
+  } else {
+    std::snprintf(line, sizeof(line), "rendered %dx%d from %zu Gaussians (%s, SH degree %d) in %.1f ms, %zu visible -> %s",
+                  report.width, report.height, report.num_gaussians, report.map_format.c_str(), report.sh_degree,
+                  report.summary.total_ms, report.summary.num_visible, options.output_path.c_str());
+  }
   std::string text = line;
   if (!report.colormap_path.empty()) text += " (uncertainty colour map -> " + report.colormap_path + ")";
   return text;

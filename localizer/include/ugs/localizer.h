@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "ugs/formats/camera.h"
-#include "ugs/formats/gaussians.h"
+#include "ugs/formats/splat_model.h"
 #include "ugs/formats/image.h"
 #include "ugs/formats/map_file.h"
 #include "ugs/formats/pose.h"
@@ -64,16 +64,19 @@ QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result)
 
 class Localizer {
  public:
-  // map.uncertainty may be empty: the map is then flat (every pixel equally
+  // map.uncertainty (one value per element: Gaussian, or Scaffold-GS neural
+  // Gaussian) may be empty: the map is then flat (every pixel equally
   // certain) and the UPnP reduces to LO-RANSAC. matcher defaults to
-  // MakeFeatureMatcher with its default options (RootSIFT).
+  // MakeFeatureMatcher with its default options (RootSIFT). Throws
+  // std::invalid_argument for an inconsistent map.
   explicit Localizer(UncertaintyMap map, std::shared_ptr<const Matcher> matcher = nullptr);
   ~Localizer();
   Localizer(Localizer&&) noexcept;
   Localizer& operator=(Localizer&&) noexcept;
 
-  // A baked map file (ugs-map bake) or any splat file ugs::ReadSplats reads
-  // (flat uncertainty). Throws FormatError for unreadable files.
+  // A map file (ugs-map bake / import), any splat file or a Scaffold-GS
+  // output folder (ugs/formats/map_source.h; without baked uncertainty the
+  // map is flat). Throws FormatError for unreadable input.
   static Localizer FromFile(const std::string& path, std::shared_ptr<const Matcher> matcher = nullptr);
 
   // Refines priors (cam_from_world) of one query photo taken by camera
@@ -84,7 +87,9 @@ class Localizer {
   LocalizeResult Refine(const Image& image, const PinholeCamera& camera, const std::vector<Rigid3d>& priors,
                         const LocalizeOptions& options) const;
 
-  const GaussianCloud& gaussians() const;
+  // The map's Gaussians: an explicit cloud, or a Scaffold-GS model whose
+  // anchors every render decodes for its own pose.
+  const SplatModel& model() const;
   bool has_uncertainty() const;
   const Matcher& matcher() const;
 

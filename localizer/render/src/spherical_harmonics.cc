@@ -41,6 +41,8 @@ void ShBasis(int degree, float x, float y, float z, float* basis) {
 
 }  // namespace
 
+void EvaluateShBasis(int degree, const float dir[3], float* basis) { ShBasis(degree, dir[0], dir[1], dir[2], basis); }
+
 void EvaluateShColour(const float* coefficients, int degree, const float dir[3], float rgb[3]) {
   float basis[16];
   ShBasis(degree, dir[0], dir[1], dir[2], basis);

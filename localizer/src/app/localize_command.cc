@@ -107,7 +107,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   const Localizer localizer =
       Localizer::FromFile(o.map_path, std::shared_ptr<const Matcher>(MakeFeatureMatcher(features, {})));
   if (!o.quiet)
-    std::cerr << "ugs-loc: map " << o.map_path << ": " << localizer.gaussians().size() << " Gaussians, "
+    std::cerr << "ugs-loc: map " << o.map_path << ": " << DescribeSplatModel(localizer.model()) << ", "
               << (localizer.has_uncertainty() ? "baked uncertainty" : "no uncertainty (flat)") << "; config "
               << o.config << ", " << queries.queries.size() << " queries" << std::endl;
 

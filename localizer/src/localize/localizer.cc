@@ -14,12 +14,13 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "ugs/formats/splat_io.h"
+#include "ugs/formats/map_source.h"
 #include "ugs/localize/correspondences.h"
 #include "ugs/localize/particles.h"
 #include "ugs/localize/photometric_alignment.h"
 #include "ugs/localize/ssim.h"
 #include "ugs/render/uncertainty_render.h"
+#include "ugs/render/view_gaussians.h"
 
 namespace ugs {
 namespace {
@@ -106,19 +107,20 @@ struct Localizer::Impl {
   UncertaintyMap map;
   std::shared_ptr<const Matcher> matcher;
 
-  // Renderers keep their working memory between frames; Refine borrows one
-  // per running particle.
+  // Renderers keep their working memory (the rasterizer's and, for
+  // Scaffold-GS maps, the decoder's) between frames; Refine borrows one per
+  // running particle.
   std::mutex pool_mutex;
-  std::vector<std::unique_ptr<Renderer>> pool;
+  std::vector<std::unique_ptr<MapRenderer>> pool;
 
-  std::unique_ptr<Renderer> Borrow() {
+  std::unique_ptr<MapRenderer> Borrow() {
     std::lock_guard<std::mutex> lock(pool_mutex);
-    if (pool.empty()) return std::make_unique<Renderer>();
-    std::unique_ptr<Renderer> r = std::move(pool.back());
+    if (pool.empty()) return std::make_unique<MapRenderer>();
+    std::unique_ptr<MapRenderer> r = std::move(pool.back());
     pool.pop_back();
     return r;
   }
-  void Return(std::unique_ptr<Renderer> r) {
+  void Return(std::unique_ptr<MapRenderer> r) {
     std::lock_guard<std::mutex> lock(pool_mutex);
     pool.push_back(std::move(r));
   }
@@ -143,15 +145,16 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
 
   RenderOptions render_options = options.render;
   render_options.num_threads = render_threads;
-  std::unique_ptr<Renderer> renderer = Borrow();
+  std::unique_ptr<MapRenderer> renderer = Borrow();
   RenderResult render;
   std::vector<float> uncertainty;
   auto t0 = Clock::now();
+  // A Scaffold-GS map decodes the anchors this particle's pose sees.
   if (has_uncertainty()) {
-    RenderWithUncertainty(*renderer, map.gaussians, map.uncertainty, level.camera, start, render_options,
-                          options.uncertainty_composite, &render, &uncertainty);
+    renderer->RenderWithUncertainty(map.model, map.uncertainty, level.camera, start, render_options,
+                                    options.uncertainty_composite, &render, &uncertainty);
   } else {
-    renderer->Render(map.gaussians, level.camera, start, render_options, {}, &render);
+    renderer->Render(map.model, level.camera, start, render_options, &render);
   }
   out.ms.render = MsSince(t0);
 
@@ -207,7 +210,7 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
   if (out.pnp.success) {
     if (it.score == ParticleScore::kSsim4) {
       RenderResult rerender;
-      renderer->Render(map.gaussians, level.camera, out.pnp.cam_from_world, render_options, {}, &rerender);
+      renderer->Render(map.model, level.camera, out.pnp.cam_from_world, render_options, &rerender);
       const double ssim = std::max(0.0, MeanSsim(level.image, ImageFromRender(rerender)));
       out.trace.score = ssim * ssim * ssim * ssim;
     } else {
@@ -226,10 +229,11 @@ bool Localizer::Impl::PhotometricFallback(const Image& undistorted, const Pinhol
   PhotometricAlignmentOptions o = options.photometric;
   o.render = options.render;
   o.render.num_threads = options.num_threads;
-  std::unique_ptr<Renderer> renderer = Borrow();
+  std::unique_ptr<MapRenderer> renderer = Borrow();
   PhotometricAlignmentSummary summary;
-  arena.execute(
-      [&] { summary = AlignPhotometric(*renderer, map.gaussians, pinhole, undistorted, result->cam_from_world, o); });
+  arena.execute([&] {
+    summary = AlignPhotometric(*renderer, map.model, pinhole, undistorted, result->cam_from_world, o);
+  });
   Return(std::move(renderer));
   result->stage_times.push_back({"photometric", MsSince(start)});
   std::ostringstream note;
@@ -264,9 +268,10 @@ QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result)
 }
 
 Localizer::Localizer(UncertaintyMap map, std::shared_ptr<const Matcher> matcher) : impl_(std::make_unique<Impl>()) {
-  if (!map.uncertainty.empty() && map.uncertainty.size() != map.gaussians.size())
+  if (std::string e = ValidateSplatModel(map.model); !e.empty()) throw std::invalid_argument("Localizer: " + e);
+  if (!map.uncertainty.empty() && map.uncertainty.size() != NumElements(map.model))
     throw std::invalid_argument("Localizer: " + std::to_string(map.uncertainty.size()) + " uncertainty values for " +
-                                std::to_string(map.gaussians.size()) + " Gaussians");
+                                std::to_string(NumElements(map.model)) + " map elements");
   for (std::size_t i = 0; i < map.uncertainty.size(); ++i)
     if (!std::isfinite(map.uncertainty[i]))
       throw std::invalid_argument("Localizer: uncertainty[" + std::to_string(i) + "] is not finite");
@@ -279,14 +284,10 @@ Localizer::Localizer(Localizer&&) noexcept = default;
 Localizer& Localizer::operator=(Localizer&&) noexcept = default;
 
 Localizer Localizer::FromFile(const std::string& path, std::shared_ptr<const Matcher> matcher) {
-  if (IsMapFile(path)) return Localizer(ReadMapFile(path), std::move(matcher));
-  UncertaintyMap map;
-  map.gaussians = ReadSplatFile(path);
-  map.provenance.source = path;
-  return Localizer(std::move(map), std::move(matcher));
+  return Localizer(ReadMapSource(path), std::move(matcher));
 }
 
-const GaussianCloud& Localizer::gaussians() const { return impl_->map.gaussians; }
+const SplatModel& Localizer::model() const { return impl_->map.model; }
 bool Localizer::has_uncertainty() const { return impl_->has_uncertainty(); }
 const Matcher& Localizer::matcher() const { return *impl_->matcher; }
 
@@ -310,7 +311,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   if (priors.empty()) return fail("no pose prior given");
   if (usable.empty()) return fail("no usable pose prior: " + dropped);
   if (std::string e = CheckQuery(image, camera); !e.empty()) return fail(e);
-  if (impl_->map.gaussians.size() == 0) return fail("the map holds no Gaussians");
+  if (NumElements(impl_->map.model) == 0) return fail("the map holds no Gaussians");
 
   // Undistort once, then one level per distinct working width.
   auto t0 = Clock::now();

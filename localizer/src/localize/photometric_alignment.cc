@@ -280,6 +280,33 @@ GaussianCloud CullToView(const GaussianCloud& map, const PinholeCamera& camera, 
   return out;
 }
 
+// The camera seeing margin_rad more on every side: the same focal lengths,
+// the image grown about its principal point.
+PinholeCamera Widened(const PinholeCamera& camera, double margin_rad) {
+  const auto grow = [&](int size, double f, double c, int* new_size, double* new_c) {
+    const double half = std::tan(std::min(1.5, std::atan(0.5 * size / f) + margin_rad));
+    *new_size = int(std::ceil(2 * f * half));
+    *new_c = c + 0.5 * (*new_size - size);
+  };
+  PinholeCamera wide = camera.WithoutDistortion();
+  grow(camera.width, camera.fx, camera.cx, &wide.width, &wide.cx);
+  grow(camera.height, camera.fy, camera.cy, &wide.height, &wide.cy);
+  return wide;
+}
+
+// The Gaussians near the start's view (CullToView) of either model. A
+// Scaffold-GS map is decoded once, at the start pose, for the widened view:
+// the alignment's steps stay within max_translation / max_rotation_deg of
+// it, over which the neural Gaussians' dependence on the viewing direction
+// is left out (every render decoding anew would cost more than the render).
+GaussianCloud GaussiansNearView(MapRenderer& renderer, const SplatModel& map, const PinholeCamera& camera,
+                                const Rigid3d& start, double margin_rad, double slack, const RenderOptions& render) {
+  if (const auto* cloud = std::get_if<GaussianCloud>(&map)) return CullToView(*cloud, camera, start, margin_rad, slack);
+  ViewGaussians& view = renderer.view();
+  view.Update(map, Widened(camera, margin_rad), start, DecodeOptionsFor(render));
+  return CullToView(view.cloud(), camera, start, margin_rad, slack);
+}
+
 // Why the aligned pose is not to be trusted; empty when it is.
 std::string Distrust(const RefineOutcome& best, const Rigid3d& start, double initial_zncc,
                      const PhotometricAlignmentOptions& o) {
@@ -302,7 +329,7 @@ std::string Distrust(const RefineOutcome& best, const Rigid3d& start, double ini
 
 }  // namespace
 
-PhotometricAlignmentSummary AlignPhotometric(Renderer& renderer, const GaussianCloud& full_map,
+PhotometricAlignmentSummary AlignPhotometric(MapRenderer& map_renderer, const SplatModel& full_map,
                                              const PinholeCamera& camera, const Image& query,
                                              const Rigid3d& start_cam_from_world,
                                              const PhotometricAlignmentOptions& options) {
@@ -332,7 +359,9 @@ PhotometricAlignmentSummary AlignPhotometric(Renderer& renderer, const GaussianC
 
   const double slack = options.search_translation + 0.05;
   const double margin = (options.search_rotation_deg + 10.0) * M_PI / 180;
-  const GaussianCloud map = CullToView(full_map, camera, start_cam_from_world, margin, slack);
+  const GaussianCloud map =
+      GaussiansNearView(map_renderer, full_map, camera, start_cam_from_world, margin, slack, options.render);
+  Renderer& renderer = map_renderer.renderer();
   summary.num_gaussians = map.size();
   if (map.size() == 0) {
     summary.failure_reason = "no Gaussian of the map lies near the start's view";

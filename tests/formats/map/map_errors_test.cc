@@ -14,6 +14,8 @@
 namespace ugs {
 namespace {
 
+using test::Cloud;
+
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
 
 // Both readers, for files every reader must reject.
@@ -50,7 +52,7 @@ TEST(MapWriteErrorsTest, WrongArraySizesAreRejected) {
   map.information.resize(5);
   EXPECT_TRUE(test::FailsWith([&] { WriteMapFile(path, map); }, path, {"information", "5 values"}));
   map = test::RandomMap(20, 1, 1);
-  map.gaussians.sh.pop_back();
+  Cloud(map).sh.pop_back();
   EXPECT_TRUE(test::FailsWith([&] { WriteMapFile(path, map); }, path, {"gaussians", "sh"}));
 }
 
@@ -58,7 +60,7 @@ TEST(MapWriteErrorsTest, NonFiniteParametersAndBadVoxelSizesAreRejected) {
   test::MapTempDir dir;
   const std::string path = dir.Path("map.vdb");
   UncertaintyMap map = test::RandomMap(20, 0, 1);
-  map.gaussians.means[4] = kNan;
+  Cloud(map).means[4] = kNan;
   EXPECT_TRUE(test::FailsWith([&] { WriteMapFile(path, map); }, path, {"gaussians", "means[4]"}));
   map = test::RandomMap(20, 0, 1);
   map.voxel_size = -1;

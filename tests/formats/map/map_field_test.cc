@@ -15,20 +15,22 @@
 namespace ugs {
 namespace {
 
+using test::Cloud;
+
 Eigen::Vector3d Mean(const UncertaintyMap& map, std::size_t i) {
-  return Eigen::Vector3d(map.gaussians.means[3 * i], map.gaussians.means[3 * i + 1], map.gaussians.means[3 * i + 2]);
+  return Eigen::Vector3d(Cloud(map).means[3 * i], Cloud(map).means[3 * i + 1], Cloud(map).means[3 * i + 2]);
 }
 
 // A 20 x 20 sheet of opaque Gaussians 0.1 apart in z = 0, uncertainty 0.1,
 // except one in the middle at 5.0.
 UncertaintyMap SheetWithOneUncertainGaussian(std::size_t* uncertain_index) {
   UncertaintyMap map;
-  map.gaussians.resize(400);
+  Cloud(map).resize(400);
   for (std::size_t i = 0; i < 400; ++i) {
-    map.gaussians.means[3 * i] = 0.1f * static_cast<float>(i % 20);
-    map.gaussians.means[3 * i + 1] = 0.1f * static_cast<float>(i / 20);
-    map.gaussians.rotations[4 * i] = 1.0f;
-    map.gaussians.opacity_logits[i] = 3.0f;
+    Cloud(map).means[3 * i] = 0.1f * static_cast<float>(i % 20);
+    Cloud(map).means[3 * i + 1] = 0.1f * static_cast<float>(i / 20);
+    Cloud(map).rotations[4 * i] = 1.0f;
+    Cloud(map).opacity_logits[i] = 3.0f;
     map.uncertainty.push_back(0.1f);
   }
   *uncertain_index = 10 * 20 + 10;
@@ -85,12 +87,12 @@ TEST(UncertaintyFieldTest, TrilinearLookupIsContinuous) {
 
 TEST(UncertaintyFieldTest, OpaqueGaussiansOutweighTransparentOnes) {
   UncertaintyMap map;
-  map.gaussians.resize(2);
+  Cloud(map).resize(2);
   for (int i = 0; i < 2; ++i) {
-    map.gaussians.means[3 * i] = 0.3f;
-    map.gaussians.rotations[4 * i] = 1.0f;
+    Cloud(map).means[3 * i] = 0.3f;
+    Cloud(map).rotations[4 * i] = 1.0f;
   }
-  map.gaussians.opacity_logits = {8.0f, -8.0f};
+  Cloud(map).opacity_logits = {8.0f, -8.0f};
   map.uncertainty = {1.0f, 100.0f};
   map.voxel_size = 1.0;
   const float value = UncertaintyField::Build(map).At(Eigen::Vector3d(0.3, 0, 0));
@@ -112,7 +114,7 @@ TEST(UncertaintyFieldTest, LoadedFieldIsTheBuiltOne) {
   EXPECT_EQ(loaded.background(), built.background());
   EXPECT_EQ(with_map.active_voxels(), built.active_voxels());
   std::vector<Eigen::Vector3d> points;
-  for (std::size_t i = 0; i < map.gaussians.size(); ++i) {
+  for (std::size_t i = 0; i < Cloud(map).size(); ++i) {
     points.push_back(Mean(map, i) + Eigen::Vector3d(0.01, -0.02, 0.005) * static_cast<double>(i % 5));
   }
   const std::vector<float> batch = loaded.At(points);
@@ -126,7 +128,7 @@ TEST(UncertaintyFieldTest, LoadedFieldIsTheBuiltOne) {
 TEST(UncertaintyFieldTest, ConcurrentQueriesAgreeWithSerialOnes) {
   const UncertaintyMap map = test::RandomMap(1000, 0, 12);
   const UncertaintyField field = UncertaintyField::Build(map);
-  std::vector<float> serial(map.gaussians.size());
+  std::vector<float> serial(Cloud(map).size());
   for (std::size_t i = 0; i < serial.size(); ++i) serial[i] = field.At(Mean(map, i));
   std::vector<std::vector<float>> results(4, std::vector<float>(serial.size()));
   std::vector<std::thread> threads;

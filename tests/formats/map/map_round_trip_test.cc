@@ -12,13 +12,15 @@
 namespace ugs {
 namespace {
 
+using test::Cloud;
+
 void ExpectSameParameters(const UncertaintyMap& expected, const UncertaintyMap& actual) {
-  EXPECT_EQ(actual.gaussians.sh_degree, expected.gaussians.sh_degree);
-  EXPECT_EQ(actual.gaussians.means, expected.gaussians.means);
-  EXPECT_EQ(actual.gaussians.log_scales, expected.gaussians.log_scales);
-  EXPECT_EQ(actual.gaussians.rotations, expected.gaussians.rotations);
-  EXPECT_EQ(actual.gaussians.opacity_logits, expected.gaussians.opacity_logits);
-  EXPECT_EQ(actual.gaussians.sh, expected.gaussians.sh);
+  EXPECT_EQ(Cloud(actual).sh_degree, Cloud(expected).sh_degree);
+  EXPECT_EQ(Cloud(actual).means, Cloud(expected).means);
+  EXPECT_EQ(Cloud(actual).log_scales, Cloud(expected).log_scales);
+  EXPECT_EQ(Cloud(actual).rotations, Cloud(expected).rotations);
+  EXPECT_EQ(Cloud(actual).opacity_logits, Cloud(expected).opacity_logits);
+  EXPECT_EQ(Cloud(actual).sh, Cloud(expected).sh);
   EXPECT_EQ(actual.uncertainty, expected.uncertainty);
   EXPECT_EQ(actual.information, expected.information);
 }
@@ -57,11 +59,11 @@ TEST(MapFileTest, MeansSurviveExactlyAtExtremeMagnitudes) {
   const std::string path = dir.Path("map.vdb");
   UncertaintyMap map = test::RandomMap(64, 0, 3);
   const float extremes[] = {1e-40f, -3e-39f, 1.17549435e-38f, 12345.678f, -98765.4f, 0.1f, 1e-7f, 0.0f};
-  for (std::size_t i = 0; i < map.gaussians.means.size(); ++i) {
-    map.gaussians.means[i] = extremes[i % std::size(extremes)] * (i % 3 == 0 ? 1.0f : 1.0001f);
+  for (std::size_t i = 0; i < Cloud(map).means.size(); ++i) {
+    Cloud(map).means[i] = extremes[i % std::size(extremes)] * (i % 3 == 0 ? 1.0f : 1.0001f);
   }
   WriteMapFile(path, map);
-  EXPECT_EQ(ReadMapFile(path).gaussians.means, map.gaussians.means);
+  EXPECT_EQ(Cloud(ReadMapFile(path)).means, Cloud(map).means);
 }
 
 TEST(MapFileTest, InformationIsOptional) {
@@ -78,13 +80,13 @@ TEST(MapFileTest, EmptyMapRoundTrips) {
   test::MapTempDir dir;
   const std::string path = dir.Path("map.vdb");
   UncertaintyMap map;
-  map.gaussians.sh_degree = 2;
+  Cloud(map).sh_degree = 2;
   map.provenance = test::FullProvenance();
   WriteMapFile(path, map);
   UncertaintyField field;
   const UncertaintyMap read = ReadMapFile(path, &field);
-  EXPECT_EQ(read.gaussians.size(), 0u);
-  EXPECT_EQ(read.gaussians.sh_degree, 2);
+  EXPECT_EQ(Cloud(read).size(), 0u);
+  EXPECT_EQ(Cloud(read).sh_degree, 2);
   EXPECT_EQ(read.provenance, map.provenance);
   EXPECT_EQ(field.active_voxels(), 0u);
   EXPECT_EQ(field.At(Eigen::Vector3d(1, 2, 3)), 0.0f);
@@ -94,7 +96,7 @@ TEST(MapFileTest, CoincidentAndSingleGaussiansGetAUsableVoxelSize) {
   test::MapTempDir dir;
   const std::string path = dir.Path("map.vdb");
   UncertaintyMap map = test::RandomMap(50, 0, 9);
-  for (std::size_t i = 0; i < map.gaussians.means.size(); ++i) map.gaussians.means[i] = (i % 3) + 0.5f;
+  for (std::size_t i = 0; i < Cloud(map).means.size(); ++i) Cloud(map).means[i] = (i % 3) + 0.5f;
   WriteMapFile(path, map);
   const UncertaintyMap read = ReadMapFile(path);
   EXPECT_GT(read.voxel_size, 0.0);

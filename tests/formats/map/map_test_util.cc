@@ -60,7 +60,7 @@ UncertaintyMap RandomMap(std::size_t n, int sh_degree, std::uint32_t seed, bool 
   std::mt19937 rng(seed);
   auto uniform = [&rng](float lo, float hi) { return std::uniform_real_distribution<float>(lo, hi)(rng); };
   UncertaintyMap map;
-  GaussianCloud& cloud = map.gaussians;
+  GaussianCloud& cloud = Cloud(map);
   cloud.sh_degree = sh_degree;
   cloud.resize(n);
   for (float& v : cloud.means) v = uniform(-5.0f, 5.0f);
@@ -71,6 +71,59 @@ UncertaintyMap RandomMap(std::size_t n, int sh_degree, std::uint32_t seed, bool 
   for (std::size_t i = 0; i < n; ++i) {
     map.uncertainty.push_back(uniform(0.01f, 1.0f));
     if (with_information) map.information.push_back(1.0f / map.uncertainty.back());
+  }
+  return map;
+}
+
+namespace {
+
+LinearLayer RandomLayer(int in, int out, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  LinearLayer layer;
+  layer.in = in;
+  layer.out = out;
+  for (int i = 0; i < in * out; ++i) layer.weight.push_back(u(rng));
+  for (int i = 0; i < out; ++i) layer.bias.push_back(u(rng));
+  return layer;
+}
+
+TwoLayerMlp RandomMlp(int in, int hidden, int out, std::mt19937& rng) {
+  TwoLayerMlp mlp;
+  mlp.hidden = RandomLayer(in, hidden, rng);
+  mlp.output = RandomLayer(hidden, out, rng);
+  return mlp;
+}
+
+}  // namespace
+
+UncertaintyMap RandomScaffoldMap(std::size_t n, const ScaffoldGsConfig& config, std::uint32_t seed,
+                                 bool with_uncertainty) {
+  std::mt19937 rng(seed);
+  auto uniform = [&rng](float lo, float hi) { return std::uniform_real_distribution<float>(lo, hi)(rng); };
+  ScaffoldGsModel m;
+  m.config = config;
+  const int k = config.n_offsets, f = config.feat_dim;
+  for (std::size_t i = 0; i < 3 * n; ++i) m.anchors.push_back(uniform(-3.0f, 3.0f));
+  for (std::size_t i = 0; i < 3 * n * k; ++i) m.offsets.push_back(uniform(-2.0f, 2.0f));
+  for (std::size_t i = 0; i < n * f; ++i) m.features.push_back(uniform(-1.0f, 1.0f));
+  for (std::size_t i = 0; i < 6 * n; ++i) m.scalings.push_back(uniform(-5.0f, -2.0f));
+  for (std::size_t i = 0; i < 4 * n; ++i) m.rotations.push_back(uniform(-1.0f, 1.0f));
+  for (std::size_t i = 0; i < n; ++i) m.opacity_logits.push_back(uniform(-3.0f, 3.0f));
+  m.opacity_mlp = RandomMlp(config.opacity_input_dim(), f, k, rng);
+  m.cov_mlp = RandomMlp(config.cov_input_dim(), f, 7 * k, rng);
+  m.color_mlp = RandomMlp(config.color_input_dim(), f, 3 * k, rng);
+  if (config.use_feat_bank) m.feature_bank_mlp = RandomMlp(4, f, 3, rng);
+  if (config.appearance_dim > 0) {
+    m.num_appearance_embeddings = 5;
+    for (int i = 0; i < 5 * config.appearance_dim; ++i) m.appearance_embedding.push_back(uniform(-1.0f, 1.0f));
+  }
+  UncertaintyMap map;
+  map.model = std::move(m);
+  if (with_uncertainty) {
+    for (std::size_t i = 0; i < n * k; ++i) {
+      map.uncertainty.push_back(uniform(0.01f, 1.0f));
+      map.information.push_back(1.0f / map.uncertainty.back());
+    }
   }
   return map;
 }

@@ -30,12 +30,23 @@ class MapTempDir {
   std::filesystem::path dir_;
 };
 
+// The explicit cloud of a map (these tests write explicit maps unless they
+// say otherwise).
+inline GaussianCloud& Cloud(UncertaintyMap& map) { return std::get<GaussianCloud>(map.model); }
+inline const GaussianCloud& Cloud(const UncertaintyMap& map) { return std::get<GaussianCloud>(map.model); }
+
 std::string ReadBytes(const std::string& path);
 void WriteBytes(const std::string& path, std::string_view bytes);
 
 // Random raw parameters in a random (not spatial) order, uncertainty in
 // [0.01, 1] and, when asked, information = 1 / uncertainty (fixed seed).
 UncertaintyMap RandomMap(std::size_t n, int sh_degree, std::uint32_t seed, bool with_information = true);
+
+// A random Scaffold-GS model of n anchors with the config's shapes (MLPs,
+// feature bank and embedding as the config asks), per-neural-Gaussian
+// uncertainty in [0.01, 1] when asked (fixed seed).
+UncertaintyMap RandomScaffoldMap(std::size_t n, const ScaffoldGsConfig& config, std::uint32_t seed,
+                                 bool with_uncertainty = true);
 
 // Every provenance field set to something distinctive.
 MapProvenance FullProvenance();

@@ -24,6 +24,8 @@
 namespace ugs {
 namespace {
 
+using test::Cloud;
+
 namespace vdb = openvdb;
 namespace vdbp = openvdb::points;
 
@@ -145,7 +147,8 @@ TEST_F(MapFixtureTest, OtherVersionIsNamedBeforeAnythingElse) {
         grids.clear();
       },
       {"ugs_format_version", "version " + std::to_string(kMapFormatVersion + 1),
-       "reads version " + std::to_string(kMapFormatVersion)}));
+       "reads versions " + std::to_string(kOldestReadableMapFormatVersion) + " to " +
+           std::to_string(kMapFormatVersion)}));
 }
 
 TEST_F(MapFixtureTest, VersionMismatchAlsoStopsTheFieldLoader) {
@@ -304,8 +307,109 @@ TEST_F(MapFixtureTest, ResealedUnchangedMapReadsBack) {
   // The fixture path itself works: without a change the rewritten map loads.
   const std::string path = Rewritten([](vdb::MetaMap&, vdb::GridPtrVec&) {});
   const UncertaintyMap read = ReadMapFile(path);
-  EXPECT_EQ(read.gaussians.means, map_.gaussians.means);
+  EXPECT_EQ(Cloud(read).means, Cloud(map_).means);
   EXPECT_EQ(read.uncertainty, map_.uncertainty);
+}
+
+
+// A Scaffold-GS map file changed with plain OpenVDB.
+class ScaffoldMapFixtureTest : public MapFixtureTest {
+ protected:
+  void SetUp() override {
+    vdb::initialize();
+    map_ = test::RandomScaffoldMap(40, ScaffoldGsConfig{}, 5);
+    map_.provenance = test::FullProvenance();
+    WriteMapFile(good_, map_);
+  }
+
+  static vdbp::PointDataGrid& Anchors(vdb::GridPtrVec& grids) {
+    for (const vdb::GridBase::Ptr& grid : grids) {
+      if (grid->getName() == "anchors") return *vdb::gridPtrCast<vdbp::PointDataGrid>(grid);
+    }
+    throw std::runtime_error("no anchors grid");
+  }
+};
+
+TEST_F(ScaffoldMapFixtureTest, PlainOpenVdbSeesTheAnchorsAndTheModelAsJson) {
+  vdb::io::File file(good_);
+  file.open(false);
+  const vdb::MetaMap::Ptr meta = file.getMetadata();
+  EXPECT_EQ(meta->metaValue<std::string>("ugs_model"), "scaffold-gs");
+  EXPECT_EQ(meta->metaValue<std::int64_t>("ugs_num_anchors"), 40);
+  EXPECT_NE(meta->metaValue<std::string>("ugs_scaffold_config").find("\"n_offsets\":10"), std::string::npos);
+  EXPECT_NE(meta->metaValue<std::string>("ugs_scaffold_mlps").find("\"cov_mlp\""), std::string::npos);
+  const auto anchors = vdb::gridPtrCast<vdbp::PointDataGrid>(file.readGrid("anchors"));
+  ASSERT_TRUE(anchors);
+  EXPECT_EQ(vdbp::pointCount(anchors->tree()), 40u);
+  const vdbp::AttributeSet::Descriptor& d = anchors->tree().cbeginLeaf()->attributeSet().descriptor();
+  const struct {
+    const char* name;
+    vdb::Index stride;
+  } expected[] = {{"offset", 30}, {"feature", 32}, {"scaling", 6}, {"rotation", 4},
+                  {"opacity_logit", 1}, {"uncertainty", 10}, {"information", 10}};
+  for (const auto& e : expected) {
+    const std::size_t at = d.find(e.name);
+    ASSERT_NE(at, vdbp::AttributeSet::INVALID_POS) << e.name;
+    EXPECT_EQ(anchors->tree().cbeginLeaf()->constAttributeArray(at).stride(), e.stride) << e.name;
+  }
+}
+
+TEST_F(ScaffoldMapFixtureTest, BrokenModelMetadataIsNamed) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_model", vdb::StringMetadata("octree-gs")); },
+      {"metadata \"ugs_model\"", "octree-gs", "not a model kind"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        meta.insertMeta("ugs_scaffold_config", vdb::StringMetadata("{\"feat_dim\": 32,"));
+      },
+      {"metadata \"ugs_scaffold_config\"", "not valid JSON"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        meta.insertMeta("ugs_scaffold_config", vdb::StringMetadata("{\"feat_dim\": 32}"));
+      },
+      {"metadata \"ugs_scaffold_config\"", "missing \"n_offsets\""}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        const std::string mlps = meta.metaValue<std::string>("ugs_scaffold_mlps");
+        meta.insertMeta("ugs_scaffold_mlps", vdb::StringMetadata(mlps.substr(0, mlps.size() / 2)));
+      },
+      {"metadata \"ugs_scaffold_mlps\"", "not valid JSON"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        meta.insertMeta("ugs_scaffold_mlps", vdb::StringMetadata("{\"opacity_mlp\": {}}"));
+      },
+      {"metadata \"ugs_scaffold_mlps\" at opacity_mlp", "missing \"0\""}));
+  // MLP shapes that disagree with the config reach the model's checks.
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        std::string config = meta.metaValue<std::string>("ugs_scaffold_config");
+        config.replace(config.find("\"n_offsets\":10"), 14, "\"n_offsets\":9");
+        meta.insertMeta("ugs_scaffold_config", vdb::StringMetadata(config));
+      },
+      {"metadata \"ugs_scaffold_mlps\"", "opacity_mlp.2", "expected 9x32"}));
+}
+
+TEST_F(ScaffoldMapFixtureTest, AnchorGridThatDisagreesWithTheMetadata) {
+  EXPECT_TRUE(ReadFails([](vdb::MetaMap&, vdb::GridPtrVec& grids) { Remove(grids, "anchors"); },
+                        {"grid \"anchors\"", "missing"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_num_anchors", vdb::Int64Metadata(41)); },
+      {"grid \"anchors\"", "holds 40 points", "says 41"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        vdbp::dropAttribute(Anchors(grids).tree(), "offset");
+        vdbp::appendAttribute<float>(Anchors(grids).tree(), "offset", 0.0f, 27);
+      },
+      {"attribute \"offset\"", "stride 27", "expected float with stride 30"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) { vdbp::dropAttribute(Anchors(grids).tree(), "feature"); },
+      {"attribute \"feature\"", "missing"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_has_uncertainty", vdb::Int32Metadata(0)); },
+      {"attribute \"uncertainty\"", "metadata says the map has no uncertainty"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) { vdbp::dropAttribute(Anchors(grids).tree(), "uncertainty"); },
+      {"attribute \"uncertainty\"", "missing"}));
 }
 
 }  // namespace

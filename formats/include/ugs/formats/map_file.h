@@ -1,7 +1,8 @@
-// The baked map file: the one file the runtime (ugs-loc) loads. An OpenVDB
-// file holding the Gaussian parameters, the per-Gaussian uncertainty, a sparse
-// voxel field of that uncertainty for point queries, and the provenance of the
-// bake. Layout and rationale: docs/map-format.md.
+// The map file: the one file the runtime (ugs-loc) loads. An OpenVDB file
+// holding the map's Gaussians (an explicit cloud, or a Scaffold-GS model's
+// anchors and MLPs), the per-element uncertainty when the map was baked, a
+// sparse voxel field of that uncertainty for point queries, and where it all
+// came from. Layout and rationale: docs/map-format.md.
 //
 // OpenVDB stays behind this header (it is heavy to compile): callers see
 // plain arrays and Eigen points.
@@ -13,12 +14,15 @@
 #include <string>
 #include <vector>
 
-#include "ugs/formats/gaussians.h"
+#include "ugs/formats/splat_model.h"
 
 namespace ugs {
 
 // Bumped whenever a reader of the previous version would misread a new file.
-inline constexpr int kMapFormatVersion = 1;
+// Version 2 added Scaffold-GS models and maps without uncertainty; version 1
+// files (explicit Gaussians, always baked) still read.
+inline constexpr int kMapFormatVersion = 2;
+inline constexpr int kOldestReadableMapFormatVersion = 1;
 
 // Where the map came from and how its uncertainty was computed; stored as file
 // metadata so that a map file explains itself.
@@ -33,14 +37,18 @@ struct MapProvenance {
   std::string uncertainty_definition;  // one sentence: what `uncertainty` is
   std::string created_by;              // "ugs-map <version>"
   std::string created_at;              // ISO 8601 time
+  // Scaffold-GS: the mean fraction of neural Gaussians kept (opacity > 0) at
+  // the views the information was summed over; -1 when not measured.
+  double kept_fraction = -1;
 
   bool operator==(const MapProvenance&) const = default;
 };
 
 struct UncertaintyMap {
-  GaussianCloud gaussians;
-  std::vector<float> uncertainty;  // per Gaussian: the baked scalar (higher: less certain)
-  std::vector<float> information;  // per Gaussian, e.g. Fisher trace; empty: not stored
+  SplatModel model;
+  // Per element (NumElements(model): Gaussians, or neural Gaussians a * k + j):
+  std::vector<float> uncertainty;  // the baked scalar (higher: less certain); empty: not baked
+  std::vector<float> information;  // e.g. the Fisher trace; empty: not stored
   // Edge of the uncertainty field's voxels, world units; 0 when writing: chosen
   // from the Gaussians' spacing (docs/map-format.md). ReadMapFile fills in the
   // stored value.
@@ -66,10 +74,11 @@ class UncertaintyField;
 void WriteMapFile(const std::string& path, const UncertaintyMap& map,
                   const MapWriteOptions& options = {});
 
-// Reads a map written by WriteMapFile, restoring the Gaussians' original order.
-// Throws FormatError naming path and what is wrong for a file that is not a
-// map, of another format version, truncated, corrupt, or inconsistent. field,
-// if given, receives the file's uncertainty field (no second read).
+// Reads a map written by WriteMapFile (this version or an older readable one),
+// restoring the Gaussians' (or anchors') original order. Throws FormatError
+// naming path and what is wrong for a file that is not a map, of an unknown
+// format version, truncated, corrupt, or inconsistent. field, if given,
+// receives the file's uncertainty field (no second read).
 UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field = nullptr);
 
 // True when path starts with the OpenVDB magic number: a cheap sniff to tell a
@@ -86,13 +95,16 @@ class UncertaintyField {
   // The field of a map file, after ReadMapFile's checks of the file, its
   // version and the field grid (the Gaussians are not checked or kept).
   static UncertaintyField Load(const std::string& path);
-  // The field WriteMapFile would store for map; a bad map throws FormatError
-  // as WriteMapFile does, naming the file "(in-memory map)".
+  // The field WriteMapFile would store for map (an empty field when the map
+  // has no uncertainty); a bad map throws FormatError as WriteMapFile does,
+  // naming the file "(in-memory map)".
   static UncertaintyField Build(const UncertaintyMap& map);
 
   // Trilinear interpolation of the voxel values at a world point. Voxels
   // without a Gaussian nearby read background(), so empty space reads as
-  // uncertain as the least certain Gaussian.
+  // uncertain as the least certain Gaussian. (A Scaffold-GS map's field is
+  // splatted from its neural Gaussians' centres, which do not depend on the
+  // view.)
   float At(const Eigen::Vector3d& point_in_world) const;
   // At for many points, sharing one accessor's cache of the last tree nodes
   // visited (pays off for spatially coherent points).

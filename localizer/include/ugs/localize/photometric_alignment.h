@@ -20,10 +20,11 @@
 #include <vector>
 
 #include "ugs/formats/camera.h"
-#include "ugs/formats/gaussians.h"
+#include "ugs/formats/splat_model.h"
 #include "ugs/formats/image.h"
 #include "ugs/formats/pose.h"
 #include "ugs/render/rasterizer.h"
+#include "ugs/render/view_gaussians.h"
 
 namespace ugs {
 
@@ -96,10 +97,11 @@ struct PhotometricAlignmentSummary {
 };
 
 // camera must be undistorted (query taken through it, already undistorted);
-// query is the photo at the camera's size. Throws std::invalid_argument for
-// invalid options or a size mismatch; bad poses or empty renders give
-// success = false with a reason.
-PhotometricAlignmentSummary AlignPhotometric(Renderer& renderer, const GaussianCloud& map, const PinholeCamera& camera,
+// query is the photo at the camera's size. A Scaffold-GS map is decoded
+// once, at the start pose. Throws std::invalid_argument for invalid options
+// or a size mismatch; bad poses or empty renders give success = false with a
+// reason.
+PhotometricAlignmentSummary AlignPhotometric(MapRenderer& renderer, const SplatModel& map, const PinholeCamera& camera,
                                              const Image& query, const Rigid3d& start_cam_from_world,
                                              const PhotometricAlignmentOptions& options);
 

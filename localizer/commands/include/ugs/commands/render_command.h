@@ -15,7 +15,8 @@ namespace ugs {
 
 // The `render` subcommand's options.
 struct RenderCommandOptions {
-  std::string map_path;     // any splat file ReadSplatFile reads, or a baked map
+  std::string map_path;     // a map file, splat file or Scaffold-GS folder (ugs/formats/map_source.h)
+  int scaffold_iteration = -1;  // Scaffold-GS folders: point_cloud/iteration_N; -1: the highest
   std::string camera_path;  // CAMERA.json (docs/conventions.md)
   std::string output_path;  // .png or .exr
   int sh_degree = -1;       // -1: the map's
@@ -42,7 +43,11 @@ RenderOptions ToRenderOptions(const RenderCommandOptions& options);
 // renderer library does not depend on CLI11: App is CLI::App.
 template <class App>
 void AddRenderCommandOptions(App* command, RenderCommandOptions* options) {
-  command->add_option("--map", options->map_path, "Splat file: INRIA PLY, compressed PLY or .spz")->required();
+  command->add_option("--map", options->map_path,
+                      "Map: map file (.vdb), splat file (INRIA PLY, compressed PLY, .spz) or Scaffold-GS output folder")
+      ->required();
+  command->add_option("--iteration", options->scaffold_iteration,
+                      "Scaffold-GS folders: read point_cloud/iteration_N (default: the highest)");
   command->add_option("--camera", options->camera_path, "CAMERA.json with intrinsics and cam_from_world")
       ->required();
   command->add_option("--out", options->output_path, "Output: .png (RGB) or .exr (float channels)")->required();
@@ -57,8 +62,12 @@ void AddRenderCommandOptions(App* command, RenderCommandOptions* options) {
 }
 
 struct RenderCommandReport {
-  std::string map_format;  // SplatFormatName, or "ugs-map" for a baked map
-  std::size_t num_gaussians = 0;
+  std::string map_format;  // MapSource::format: "ugs-map", a SplatFormatName, or "scaffold-gs"
+  std::string model;       // SplatModelKindName: "gaussians" or "scaffold-gs"
+  std::size_t num_gaussians = 0;  // rendered: for Scaffold-GS, the neural Gaussians decoded for the view
+  std::size_t num_anchors = 0;    // Scaffold-GS: all anchors, and those the prefilter passed
+  std::size_t num_visible_anchors = 0;
+  double decode_ms = 0;
   int sh_degree = 0;
   int width = 0, height = 0;
   RenderSummary summary;

@@ -49,6 +49,8 @@ struct ScaffoldDecodeSummary {
   std::size_t num_anchors = 0;
   std::size_t num_visible_anchors = 0;  // passed the prefilter
   std::size_t num_kept = 0;             // neural Gaussians with opacity > 0
+  // mlp_ms: the MLP inputs, the MLPs and the kept Gaussians' parameters;
+  // total_ms adds the prefilter and the copy into the cloud.
   double prefilter_ms = 0, mlp_ms = 0, total_ms = 0;
 };
 
@@ -73,7 +75,10 @@ class ScaffoldDecoder {
   // ordered by anchor then offset; element_index[i] = a * k + j names
   // Gaussian i's element (ScaffoldGsModel::num_neural_gaussians). The
   // camera's distortion is ignored (decode for the undistorted camera).
-  // Throws std::invalid_argument on invalid options, model or camera.
+  // Throws std::invalid_argument on invalid options, model or camera. The
+  // model's shapes (config, array sizes, MLP shapes) are checked on every
+  // call; its values are not (an O(N) scan per view): ScaffoldGsModel::
+  // Validate them once, when the model is loaded.
   void Decode(const ScaffoldGsModel& model, const PinholeCamera& camera, const Rigid3d& cam_from_world,
               const ScaffoldDecodeOptions& options, GaussianCloud* cloud, std::vector<uint32_t>* element_index,
               ScaffoldDecodeSummary* summary = nullptr);

@@ -9,4 +9,8 @@ namespace ugs {
 // Gaussian. Writes 0.5 + sum_k Y_k(dir) c_k, clamped to >= 0 (as 3DGS).
 void EvaluateShColour(const float* coefficients, int degree, const float dir[3], float rgb[3]);
 
+// The basis Y_0 .. Y_{K-1} at dir, as EvaluateShColour weighs the
+// coefficients (for fitting coefficients to observed colours).
+void EvaluateShBasis(int degree, const float dir[3], float* basis);
+
 }  // namespace ugs
