@@ -7,7 +7,7 @@ add_library(ugs_formats_splats
 target_include_directories(ugs_formats_splats PUBLIC include PRIVATE src)
 # zstd: .spz version 4 stores its streams as zstd frames (gzip before).
 find_package(zstd CONFIG REQUIRED)
-target_link_libraries(ugs_formats_splats PRIVATE ZLIB::ZLIB zstd::libzstd_shared)
+target_link_libraries(ugs_formats_splats PRIVATE ZLIB::ZLIB zstd::libzstd_shared nlohmann_json::nlohmann_json)
 
 # Scaffold-GS checkpoint folders (cfg_args, the anchor PLY, TorchScript /
 # torch.save MLP archives) without libtorch: libzip opens the archives, a

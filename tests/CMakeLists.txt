@@ -2,7 +2,8 @@ include(GoogleTest)
 
 # Test-only helpers shared by the render, gradient and mapper tests: a slow,
 # obvious reference renderer, random scenes, finite differences.
-add_library(ugs_render_test_support STATIC render_support/random_scene.cc render_support/reference_renderer.cc)
+add_library(ugs_render_test_support STATIC render_support/random_mlp.cc render_support/random_scene.cc
+                                           render_support/reference_renderer.cc)
 target_include_directories(ugs_render_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ugs_render_test_support PUBLIC ugs_render ugs_formats)
 target_compile_options(ugs_render_test_support PRIVATE -ffp-contract=off)
@@ -68,7 +69,8 @@ ugs_test_executable(eval_tests
   LINK ugs_eval nlohmann_json::nlohmann_json)
 ugs_test_executable(localize_tests
   SOURCES localize/embedding_example_test.cc localize/lifting_test.cc localize/localizer_test.cc
-          localize/particles_test.cc localize/photometric_alignment_test.cc localize/small_scene.cc
+          localize/particles_test.cc localize/photometric_alignment_test.cc localize/scaffold_localize_test.cc
+          localize/small_scene.cc
           localize/ugs_loc_cli_test.cc
   LINK ugs_localizer ugs_mapper ugs_eval ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
 

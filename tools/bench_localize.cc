@@ -8,6 +8,14 @@
 // without the data: a synthetic distribution, said so in the output).
 // Prints, per configuration, the eval table columns side by side, and the
 // per-stage time breakdown (docs/benchmarks.md).
+//
+// --model scaffold: the same queries against a Scaffold-GS map of the scene:
+// the imperfect map distilled into a Scaffold-GS model at the training views
+// (ugs-map distill's fitter), baked with the Scaffold-GS Fisher over the same
+// views; every particle's render decodes the anchors its pose sees. Then each
+// query once more against the same map exported to explicit Gaussians at the
+// query's pose (decoded there, uncertainty carried per element), so that the
+// cost of decoding per render shows as a ratio of query times.
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
@@ -22,9 +30,12 @@
 #include "ugs/eval/prior_errors.h"
 #include "ugs/localize/particles.h"
 #include "ugs/localizer.h"
-#include "ugs/mapper/bake.h"
 #include "ugs/gradients/fisher.h"
+#include "ugs/gradients/scaffold_fisher.h"
+#include "ugs/mapper/bake.h"
+#include "ugs/mapper/scaffold_distill.h"
 #include "ugs/mapper/synth_scene.h"
+#include "ugs/render/view_gaussians.h"
 
 namespace {
 
@@ -42,6 +53,52 @@ struct Variant {
   std::string label;
   ugs::LocalizeOptions options;
 };
+
+// The imperfect map as explicit Gaussians, baked as `ugs-map bake` does.
+ugs::UncertaintyMap BakedExplicitMap(const ugs::SynthScene& scene, const std::vector<ugs::PosedImage>& views,
+                                     const ugs::BakeOptions& bake, int threads) {
+  ugs::FisherOptions fisher_options;
+  fisher_options.output = ugs::ParseFisherOutput(bake.output);
+  fisher_options.render.num_threads = threads;
+  const ugs::FisherDiagonal fisher = ugs::AccumulateFisher(scene.imperfect, views, fisher_options);
+  ugs::UncertaintyMap map;
+  map.model = scene.imperfect;
+  ugs::ReduceFisher(fisher, {"mean"}, bake.lambda, &map.uncertainty, &map.information);
+  return map;
+}
+
+// The imperfect map distilled into Scaffold-GS at the training views, baked
+// with the Scaffold-GS Fisher (offsets and features, the bake's default).
+ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
+                                     const std::vector<ugs::PosedImage>& views, const ugs::BakeOptions& bake,
+                                     int threads) {
+  auto t0 = Clock::now();
+  ugs::ScaffoldDistillOptions distill;
+  distill.num_threads = threads;
+  distill.render = ugs::SynthRenderOptions(scene_options);
+  distill.render.num_threads = threads;
+  distill.evaluation_stride = 0;
+  ugs::ScaffoldDistillReport report;
+  ugs::UncertaintyMap map;
+  map.model = ugs::DistillScaffold(scene.imperfect, scene.training_views.images, distill, &report);
+  const ugs::ScaffoldGsModel& model = std::get<ugs::ScaffoldGsModel>(map.model);
+  const ugs::ScaffoldRenderComparison query_psnr =
+      ugs::EvaluateScaffoldRenders(model, scene.imperfect, scene.query_views.images, distill.render);
+  std::printf("distill: %zu anchors x %d offsets (%.2f members each), %d iterations, %.1f s; renders against the "
+              "imperfect map at the query views: %.1f dB (min %.1f)\n",
+              model.num_anchors(), model.config.n_offsets, report.mean_members, report.iterations, Seconds(t0),
+              query_psnr.psnr_mean, query_psnr.psnr_min);
+  t0 = Clock::now();
+  ugs::ScaffoldFisherOptions fisher_options;
+  fisher_options.output = ugs::ParseFisherOutput(bake.output);
+  fisher_options.render.num_threads = threads;
+  fisher_options.decode = ugs::DecodeOptionsFor(fisher_options.render);
+  const ugs::ScaffoldFisherDiagonal fisher = ugs::AccumulateScaffoldFisher(model, views, fisher_options);
+  ugs::ReduceScaffoldFisher(fisher, {"offset", "feature"}, bake.lambda, &map.uncertainty, &map.information);
+  std::printf("scaffold bake: %zu views at %d px, %.1f s, %.0f %% of the visible neural Gaussians kept\n",
+              views.size(), bake.width, Seconds(t0), 100 * fisher.mean_kept_fraction);
+  return map;
+}
 
 std::vector<std::string> Split(const std::string& text) {
   std::vector<std::string> out;
@@ -62,6 +119,7 @@ int main(int argc, char** argv) {
   double scale = 1.0;
   std::string errors_from = "dfnet/7Scenes_pgt";
   std::string configs = "gscpr,gscpr-iter,default";
+  std::string model = "gaussians";
   app.add_flag("--small", small, "The small scene (24k Gaussians, 320x240) instead of the default (213k, 640x480)");
   app.add_option("--errors-from", errors_from, "Prior errors: ESTIMATOR/DATASET[/SCENE] of ../shared/data/priors")
       ->capture_default_str();
@@ -77,6 +135,9 @@ int main(int argc, char** argv) {
   app.add_flag("--verbose", verbose, "Also each configuration's eval table (worst queries, failure reasons)");
   app.add_option("--threads", threads, "Threads (0: all cores)");
   app.add_option("--seed", seed, "Seed of the scene, the draws and the localizer")->capture_default_str();
+  app.add_option("--model", model, "The map: gaussians (the imperfect map) or scaffold (it distilled into Scaffold-GS)")
+      ->check(CLI::IsMember({"gaussians", "scaffold"}))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   ugs::SynthSceneOptions scene_options = small ? ugs::SynthSceneOptions::Small() : ugs::SynthSceneOptions();
@@ -88,21 +149,18 @@ int main(int argc, char** argv) {
               scene.clean.size(), scene.imperfect.size(), scene.training_views.images.size(),
               scene.query_views.images.size(), camera.width, camera.height, Seconds(t0));
 
-  // Bake the imperfect map with its training views, as `ugs-map bake` does.
+  // Bake the map with its training views, as `ugs-map bake` does.
   t0 = Clock::now();
   const ugs::BakeOptions bake;
-  ugs::FisherOptions fisher_options;
-  fisher_options.output = ugs::ParseFisherOutput(bake.output);
-  fisher_options.render.num_threads = threads;
   const std::vector<ugs::PosedImage> views = ugs::FisherViews(scene.training_views.images, bake.width);
-  const ugs::FisherDiagonal fisher = ugs::AccumulateFisher(scene.imperfect, views, fisher_options);
-  ugs::UncertaintyMap map;
-  map.model = scene.imperfect;
-  ugs::ReduceFisher(fisher, bake.parameter_groups, bake.lambda, &map.uncertainty, &map.information);
+  const bool scaffold = model == "scaffold";
+  ugs::UncertaintyMap map = scaffold ? BakedScaffoldMap(scene, scene_options, views, bake, threads)
+                                     : BakedExplicitMap(scene, views, bake, threads);
   if (uniform_uncertainty) map.uncertainty.clear();
-  std::printf("bake: %zu views at %d px (output %s), %.1f s%s\n", views.size(), bake.width, bake.output.c_str(),
-              Seconds(t0), uniform_uncertainty ? " (not used: --flat)" : "");
-  const ugs::Localizer localizer(std::move(map));
+  if (!scaffold)
+    std::printf("bake: %zu views at %d px (output %s), %.1f s%s\n", views.size(), bake.width, bake.output.c_str(),
+                Seconds(t0), uniform_uncertainty ? " (not used: --flat)" : "");
+  const ugs::Localizer localizer(map);
 
   // The prior error distribution.
   ugs::PriorErrorDistribution errors;
@@ -230,6 +288,35 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("\n%s\n", ugs::FormatSideBySide(reports).c_str());
+  if (scaffold && !variants.empty()) {
+    // The same queries with the first configuration against the map
+    // exported to explicit Gaussians at each query's pose.
+    const Variant& variant = variants.front();
+    double scaffold_seconds = 0, explicit_seconds = 0;
+    int same_status = 0;
+    ugs::ViewGaussians view;
+    for (std::size_t i = 0; i < queries.size(); ++i) {
+      auto start = Clock::now();
+      const ugs::LocalizeResult a = localizer.Refine(queries[i].photo, camera, queries[i].priors, variant.options);
+      scaffold_seconds += Seconds(start);
+      view.Update(map.model, camera, queries[i].truth, ugs::DecodeOptionsFor(variant.options.render));
+      ugs::UncertaintyMap exported;
+      exported.model = view.cloud();
+      if (!map.uncertainty.empty()) view.Gather(map.uncertainty, &exported.uncertainty);
+      const ugs::Localizer at_pose(std::move(exported));
+      start = Clock::now();
+      const ugs::LocalizeResult b = at_pose.Refine(queries[i].photo, camera, queries[i].priors, variant.options);
+      explicit_seconds += Seconds(start);
+      same_status += a.status == b.status;
+      std::fprintf(stderr, "\rexplicit at the query pose: %zu/%zu", i + 1, queries.size());
+    }
+    std::fprintf(stderr, "\n");
+    const double n = double(std::max<std::size_t>(queries.size(), 1));
+    std::printf("%s on the Scaffold-GS map %.3f s per query; on it exported to explicit Gaussians at the query's "
+                "pose %.3f s: ratio %.2f (target <= 1.3); same status on %d of %zu\n",
+                variant.label.c_str(), scaffold_seconds / n, explicit_seconds / n, scaffold_seconds / explicit_seconds,
+                same_status, queries.size());
+  }
   // The ratios the targets are stated in.
   const auto median_t = [&](const std::string& label) -> double {
     for (const auto& [l, r] : reports)

@@ -4,28 +4,12 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <random>
 
+#include "render_support/random_mlp.h"
 #include "ugs/render/internal/scaffold_decode.h"
 
 namespace ugs::tools {
-namespace {
-
-void RandomLayer(std::mt19937_64& rng, int in, int out, LinearLayer* layer) {
-  std::uniform_real_distribution<float> u(-1.0f / std::sqrt(float(in)), 1.0f / std::sqrt(float(in)));
-  layer->in = in;
-  layer->out = out;
-  layer->weight.resize(std::size_t(in) * out);
-  layer->bias.resize(out);
-  for (float& w : layer->weight) w = u(rng);
-  for (float& b : layer->bias) b = u(rng);
-}
-
-}  // namespace
-
-void RandomTwoLayerMlp(std::mt19937_64& rng, int in, int hidden, int out, TwoLayerMlp* mlp) {
-  RandomLayer(rng, in, hidden, &mlp->hidden);
-  RandomLayer(rng, hidden, out, &mlp->output);
-}
 
 ScaffoldGsModel VoxelisedScaffoldModel(const GaussianCloud& cloud, double voxel, uint64_t seed) {
   std::mt19937_64 rng(seed);
@@ -62,9 +46,9 @@ ScaffoldGsModel VoxelisedScaffoldModel(const GaussianCloud& cloud, double voxel,
     model.opacity_logits.push_back(-2.1972246f);  // logit(0.1)
     for (int i = 0; i < f; ++i) model.features.push_back(normal(rng));
   }
-  RandomTwoLayerMlp(rng, f + 3, f, k, &model.opacity_mlp);
-  RandomTwoLayerMlp(rng, f + 3, f, 7 * k, &model.cov_mlp);
-  RandomTwoLayerMlp(rng, f + 3, f, 3 * k, &model.color_mlp);
+  test::RandomTwoLayerMlp(rng, f + 3, f, k, &model.opacity_mlp);
+  test::RandomTwoLayerMlp(rng, f + 3, f, 7 * k, &model.cov_mlp);
+  test::RandomTwoLayerMlp(rng, f + 3, f, 3 * k, &model.color_mlp);
   return model;
 }
 

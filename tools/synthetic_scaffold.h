@@ -6,7 +6,6 @@
 #pragma once
 
 #include <cstdint>
-#include <random>
 #include <vector>
 
 #include "ugs/formats/camera_set.h"
@@ -14,9 +13,6 @@
 #include "ugs/formats/scaffold_gs.h"
 
 namespace ugs::tools {
-
-// nn.Linear's default: weights and biases U(+-1/sqrt(fan_in)).
-void RandomTwoLayerMlp(std::mt19937_64& rng, int in, int hidden, int out, TwoLayerMlp* mlp);
 
 // Anchors at the occupied cells of a voxel grid over the cloud's means
 // (F = 32, k = 10 defaults), offsets in units of the voxel from each cell's

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "finite_values.h"
 #include "ugs/formats/error.h"
 #include "ugs/formats/map_file.h"
 
@@ -59,9 +60,10 @@ auto Guarded(const std::string& path, const std::string& what, Fn&& fn) -> declt
   }
 }
 
-// "<name>[i] is <value>, not a finite number." for the first non-finite
-// value, empty when there is none.
-std::string NonFinite(const std::string& name, const std::vector<float>& values);
+// "<name>[i] is <value>, not a finite number.", or empty.
+inline std::string NonFinite(const std::string& name, const std::vector<float>& values) {
+  return formats_internal::FirstNonFinite(name, values);
+}
 
 // What the readers check the grids against (from the metadata).
 struct GridShape {

@@ -64,17 +64,6 @@ std::size_t RequireCount(const std::string& path, const vdb::MetaMap& meta, cons
 
 // ---- Scaffold-GS config and MLPs as JSON
 
-Json ConfigJson(const ScaffoldGsConfig& c) {
-  return {{"feat_dim", c.feat_dim},
-          {"n_offsets", c.n_offsets},
-          {"voxel_size", c.voxel_size},
-          {"appearance_dim", c.appearance_dim},
-          {"use_feat_bank", c.use_feat_bank},
-          {"add_opacity_dist", c.add_opacity_dist},
-          {"add_cov_dist", c.add_cov_dist},
-          {"add_color_dist", c.add_color_dist}};
-}
-
 Json LayerJson(const LinearLayer& layer) {
   return {{"in", layer.in}, {"out", layer.out}, {"weight", layer.weight}, {"bias", layer.bias}};
 }
@@ -197,7 +186,7 @@ vdb::MetaMap MapMetadata(const UncertaintyMap& map) {
   meta.insertMeta(kHasUncertaintyKey, vdb::Int32Metadata(map.uncertainty.empty() ? 0 : 1));
   if (const auto* scaffold = std::get_if<ScaffoldGsModel>(&map.model)) {
     meta.insertMeta(kAnchorCountKey, vdb::Int64Metadata(static_cast<std::int64_t>(scaffold->num_anchors())));
-    meta.insertMeta(kScaffoldConfigKey, vdb::StringMetadata(ConfigJson(scaffold->config).dump()));
+    meta.insertMeta(kScaffoldConfigKey, vdb::StringMetadata(scaffold->config.ToJson()));
     meta.insertMeta(kScaffoldMlpsKey, vdb::StringMetadata(MlpsJson(*scaffold).dump()));
   } else {
     const GaussianCloud& cloud = std::get<GaussianCloud>(map.model);

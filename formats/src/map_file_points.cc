@@ -318,17 +318,6 @@ void ReadAnchorGrid(const std::string& path, const vdbp::PointDataGrid& grid, co
 
 }  // namespace
 
-std::string NonFinite(const std::string& name, const std::vector<float>& values) {
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    if (!std::isfinite(values[i])) {
-      std::ostringstream out;
-      out << name << "[" << i << "] is " << values[i] << ", not a finite number.";
-      return out.str();
-    }
-  }
-  return {};
-}
-
 const char* PointGridName(SplatModelKind kind) {
   return kind == SplatModelKind::kScaffoldGs ? kAnchorsGrid : kGaussiansGrid;
 }

@@ -1,21 +1,15 @@
 #include "ugs/formats/scaffold_gs.h"
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <sstream>
+
+#include "finite_values.h"
 
 namespace ugs {
 namespace {
 
-std::string NonFinite(const std::string& name, const std::vector<float>& values) {
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    if (!std::isfinite(values[i])) {
-      std::ostringstream out;
-      out << name << "[" << i << "] is " << values[i] << ", not a finite number.";
-      return out.str();
-    }
-  }
-  return {};
-}
+using formats_internal::FirstNonFinite;
 
 std::string CheckSize(const std::string& name, std::size_t size, std::size_t expected, const std::string& why) {
   if (size == expected) return {};
@@ -31,8 +25,8 @@ std::string CheckLayer(const std::string& name, const LinearLayer& layer, int in
       !e.empty())
     return e;
   if (std::string e = CheckSize(name + ".bias", layer.bias.size(), std::size_t(out), "out"); !e.empty()) return e;
-  if (std::string e = NonFinite(name + ".weight", layer.weight); !e.empty()) return e;
-  return NonFinite(name + ".bias", layer.bias);
+  if (std::string e = FirstNonFinite(name + ".weight", layer.weight); !e.empty()) return e;
+  return FirstNonFinite(name + ".bias", layer.bias);
 }
 
 std::string CheckMlp(const std::string& name, const TwoLayerMlp& mlp, int in, int hidden, int out) {
@@ -50,6 +44,18 @@ std::string ScaffoldGsConfig::Validate() const {
     return "feat_dim must be a multiple of 4 with use_feat_bank (is " + std::to_string(feat_dim) + ").";
   if (!std::isfinite(voxel_size)) return "voxel_size is not finite.";
   return {};
+}
+
+std::string ScaffoldGsConfig::ToJson() const {
+  const nlohmann::ordered_json json = {{"feat_dim", feat_dim},
+                                       {"n_offsets", n_offsets},
+                                       {"voxel_size", voxel_size},
+                                       {"appearance_dim", appearance_dim},
+                                       {"use_feat_bank", use_feat_bank},
+                                       {"add_opacity_dist", add_opacity_dist},
+                                       {"add_cov_dist", add_cov_dist},
+                                       {"add_color_dist", add_color_dist}};
+  return json.dump();
 }
 
 std::string ScaffoldGsModel::Validate() const {
@@ -88,7 +94,7 @@ std::string ScaffoldGsModel::Validate() const {
       {"scalings", &scalings}, {"rotations", &rotations}, {"opacity_logits", &opacity_logits},
       {"appearance_embedding", &appearance_embedding}};
   for (const auto& [name, values] : arrays)
-    if (std::string e = NonFinite(name, *values); !e.empty()) return e;
+    if (std::string e = FirstNonFinite(name, *values); !e.empty()) return e;
   return {};
 }
 

@@ -254,12 +254,9 @@ BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>&
                       : "sum over the parameter set of 1 / (H + lambda)") +
       ", H the diagonal Fisher information of the " + options.output + " renders of the views at " +
       std::to_string(report.fisher_width) + " px wide";
-  provenance.created_by = "ugs-map bake";
-  provenance.created_at = ProvenanceTimestamp();
-  const auto write_start = std::chrono::steady_clock::now();
-  WriteMapFile(options.output_path, map);
-  report.write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - write_start).count();
-  report.file_bytes = std::filesystem::file_size(options.output_path);
+  const MapWriteFigures written = StampAndWriteMapFile(options.output_path, "ugs-map bake", &map);
+  report.write_seconds = written.seconds;
+  report.file_bytes = written.file_bytes;
   return report;
 }
 

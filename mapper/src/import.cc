@@ -35,6 +35,14 @@ std::string ProvenanceTimestamp() {
   return text;
 }
 
+MapWriteFigures StampAndWriteMapFile(const std::string& path, const std::string& created_by, UncertaintyMap* map) {
+  map->provenance.created_by = created_by;
+  map->provenance.created_at = ProvenanceTimestamp();
+  const auto start = std::chrono::steady_clock::now();
+  WriteMapFile(path, *map);
+  return {SecondsSince(start), static_cast<std::size_t>(std::filesystem::file_size(path))};
+}
+
 std::string ImportOptions::Validate() const {
   if (source_path.empty()) return "the source is required";
   if (output_path.empty()) return "--out is required";
@@ -63,14 +71,16 @@ ImportReport Import(const ImportOptions& options) {
   report.source_bytes = BytesOf(options.source_path);
   // A map file keeps its provenance (an import of an older version is an
   // upgrade); other sources get theirs now.
-  if (source.kind != MapSourceKind::kMapFile) {
-    map.provenance.created_by = "ugs-map import";
-    map.provenance.created_at = ProvenanceTimestamp();
+  MapWriteFigures written;
+  if (source.kind == MapSourceKind::kMapFile) {
+    start = std::chrono::steady_clock::now();
+    WriteMapFile(options.output_path, map);
+    written = {SecondsSince(start), static_cast<std::size_t>(std::filesystem::file_size(options.output_path))};
+  } else {
+    written = StampAndWriteMapFile(options.output_path, "ugs-map import", &map);
   }
-  start = std::chrono::steady_clock::now();
-  WriteMapFile(options.output_path, map);
-  report.write_seconds = SecondsSince(start);
-  report.file_bytes = std::filesystem::file_size(options.output_path);
+  report.write_seconds = written.seconds;
+  report.file_bytes = written.file_bytes;
   return report;
 }
 

@@ -151,14 +151,7 @@ Json ScaffoldSummary(const ScaffoldGsModel& m, const MapProvenance& provenance, 
   out["anchors"] = n;
   out["offsets_per_anchor"] = k;
   out["neural_gaussians"] = m.num_neural_gaussians();
-  out["config"] = Json{{"feat_dim", c.feat_dim},
-                       {"n_offsets", c.n_offsets},
-                       {"voxel_size", c.voxel_size},
-                       {"appearance_dim", c.appearance_dim},
-                       {"use_feat_bank", c.use_feat_bank},
-                       {"add_opacity_dist", c.add_opacity_dist},
-                       {"add_cov_dist", c.add_cov_dist},
-                       {"add_color_dist", c.add_color_dist}};
+  out["config"] = Json::parse(c.ToJson());
   Json mlps = Json{{"opacity", MlpShape(m.opacity_mlp, "tanh")},
                    {"cov", MlpShape(m.cov_mlp, "none")},
                    {"color", MlpShape(m.color_mlp, "sigmoid")}};

@@ -49,12 +49,9 @@ DistillCommandReport RunDistillCommand(const DistillCommandOptions& options) {
   map.provenance.source = options.map_path;
   map.provenance.source_format = source.format;
   map.provenance.cameras = options.cameras_path;
-  map.provenance.created_by = "ugs-map distill";
-  map.provenance.created_at = ProvenanceTimestamp();
-  start = std::chrono::steady_clock::now();
-  WriteMapFile(options.output_path, map);
-  report.write_seconds = SecondsSince(start);
-  report.file_bytes = std::filesystem::file_size(options.output_path);
+  const MapWriteFigures written = StampAndWriteMapFile(options.output_path, "ugs-map distill", &map);
+  report.write_seconds = written.seconds;
+  report.file_bytes = written.file_bytes;
   return report;
 }
 

@@ -21,6 +21,7 @@ namespace {
 using testing::CentralDifference;
 using testing::FdResult;
 using testing::FdSample;
+using testing::SquareSumsOfColourAndDepth;
 
 PinholeCamera SmallCamera() {
   PinholeCamera camera;
@@ -140,12 +141,7 @@ TEST(Fisher, MatchesBruteForceFiniteDifferences) {
           return sample;
         };
         // The sums of squares, colour and depth, are what must agree.
-        const auto squares = [](const std::vector<double>& d, const std::vector<uint8_t>&) {
-          std::vector<double> sums(2, 0.0);
-          for (std::size_t j = 0; j < d.size(); ++j) sums[j % 4 == 3] += d[j] * d[j];
-          return sums;
-        };
-        const FdResult fd = CentralDifference(evaluate, squares, fd_options);
+        const FdResult fd = CentralDifference(evaluate, SquareSumsOfColourAndDepth, fd_options);
         if (fd.unchanged) continue;  // no effect in this view
         valid = valid && fd.valid;
         if (fd.checked.empty()) continue;

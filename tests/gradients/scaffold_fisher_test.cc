@@ -4,6 +4,7 @@
 // exactly against the explicit Fisher of the decoded clouds, the cross terms
 // between an anchor's Gaussians (absent from the per-Gaussian
 // approximation), determinism, validation and the CSV files.
+#include "render_support/random_mlp.h"
 #include "ugs/gradients/scaffold_fisher.h"
 
 #include <gtest/gtest.h>
@@ -35,6 +36,7 @@ namespace {
 using testing::CentralDifference;
 using testing::FdResult;
 using testing::FdSample;
+using testing::SquareSumsOfColourAndDepth;
 
 // Scaffold-GS's prefilter and rasterizer near plane, for both.
 constexpr double kNearPlane = 0.2;
@@ -45,22 +47,6 @@ struct Flavour {
   int n_offsets = 4;
   int feat_dim = 8;
 };
-
-void RandomLayer(std::mt19937_64& rng, int in, int out, LinearLayer* layer) {
-  // nn.Linear's default initialisation: U(+-1/sqrt(fan_in)).
-  std::uniform_real_distribution<double> u(-1.0 / std::sqrt(double(in)), 1.0 / std::sqrt(double(in)));
-  layer->in = in;
-  layer->out = out;
-  layer->weight.resize(std::size_t(in) * out);
-  layer->bias.resize(out);
-  for (float& w : layer->weight) w = static_cast<float>(u(rng));
-  for (float& b : layer->bias) b = static_cast<float>(u(rng));
-}
-
-void RandomMlp(std::mt19937_64& rng, int in, int hidden, int out, TwoLayerMlp* mlp) {
-  RandomLayer(rng, in, hidden, &mlp->hidden);
-  RandomLayer(rng, hidden, out, &mlp->output);
-}
 
 PinholeCamera SmallCamera(int width = 32, int height = 24) {
   PinholeCamera camera;
@@ -111,10 +97,10 @@ ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uin
     for (std::size_t i = 0; i < 3 * k; ++i) model.offsets.push_back(static_cast<float>(normal(rng)));
     for (std::size_t i = 0; i < f; ++i) model.features.push_back(static_cast<float>(normal(rng)));
   }
-  RandomMlp(rng, c.opacity_input_dim(), c.feat_dim, c.n_offsets, &model.opacity_mlp);
-  RandomMlp(rng, c.cov_input_dim(), c.feat_dim, 7 * c.n_offsets, &model.cov_mlp);
-  RandomMlp(rng, c.color_input_dim(), c.feat_dim, 3 * c.n_offsets, &model.color_mlp);
-  if (c.use_feat_bank) RandomMlp(rng, 4, c.feat_dim, 3, &model.feature_bank_mlp);
+  test::RandomTwoLayerMlp(rng, c.opacity_input_dim(), c.feat_dim, c.n_offsets, &model.opacity_mlp);
+  test::RandomTwoLayerMlp(rng, c.cov_input_dim(), c.feat_dim, 7 * c.n_offsets, &model.cov_mlp);
+  test::RandomTwoLayerMlp(rng, c.color_input_dim(), c.feat_dim, 3 * c.n_offsets, &model.color_mlp);
+  if (c.use_feat_bank) test::RandomTwoLayerMlp(rng, 4, c.feat_dim, 3, &model.feature_bank_mlp);
   for (float& b : model.opacity_mlp.output.bias) b += 0.35f;
   EXPECT_EQ(model.Validate(), "");
   return model;
@@ -200,12 +186,8 @@ BruteForce Differentiate(ScaffoldGsModel& model, float* value, const std::vector
       *value = original;
       return sample;
     };
-    const auto squares = [](const std::vector<double>& d, const std::vector<uint8_t>&) {
-      std::vector<double> sums(2, 0.0);
-      for (std::size_t j = 0; j < d.size(); ++j) sums[j % 4 == 3] += d[j] * d[j];
-      return sums;
-    };
-    const FdResult fd = CentralDifference(evaluate, squares, fd_options);
+    // The sums of squares, colour and depth, are what must agree.
+    const FdResult fd = CentralDifference(evaluate, SquareSumsOfColourAndDepth, fd_options);
     if (fd.unchanged) continue;  // no effect in this view
     out.valid = out.valid && fd.valid;
     if (fd.checked.empty()) continue;

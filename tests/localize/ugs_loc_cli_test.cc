@@ -14,8 +14,12 @@
 
 #include "ugs/eval/prior_errors.h"
 #include "ugs/eval/query_builder.h"
+#include "ugs/formats/camera_set.h"
+#include "ugs/formats/map_file.h"
 #include "ugs/formats/queries.h"
 #include "ugs/formats/results.h"
+#include "ugs/formats/splat_io.h"
+#include "ugs/mapper/scaffold_distill.h"
 #include "ugs/mapper/synth_scene.h"
 
 namespace ugs {
@@ -113,6 +117,57 @@ TEST_F(UgsLocCli, LocalizesAQueryFileAndEvaluatesIt) {
   EXPECT_NE(eval.out.find("recall 5cm/5deg"), std::string::npos) << eval.out;
   const nlohmann::json report = nlohmann::json::parse(ReadText(*work_ / "eval.json"));
   EXPECT_EQ(report["format"], "ugs-eval");
+}
+
+TEST_F(UgsLocCli, ScaffoldGsMapsGiveTheSameResultContract) {
+  // The scene's map distilled into Scaffold-GS at its training and query
+  // views (the fit is to the explicit map's attributes), as a map file.
+  const std::string scene = (*work_ / "scene").string();
+  std::vector<PosedImage> views = ReadTransformsJson(scene + "/train/transforms.json").images;
+  for (const PosedImage& v : ReadTransformsJson(scene + "/query/transforms.json").images) views.push_back(v);
+  ScaffoldDistillOptions distill;
+  distill.iterations = 1000;
+  distill.evaluation_stride = 0;
+  UncertaintyMap map;
+  map.model = DistillScaffold(ReadInriaPly(scene + "/map.ply"), views, distill);
+  WriteMapFile((*work_ / "scaffold.vdb").string(), map);
+
+  ProgramRun run = RunLoc("--map " + Path("scaffold.vdb") + " --queries " + Path("queries.json") + " --out " +
+                              Path("scaffold_results.json") + " --config gscpr --seed 1",
+                          *work_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.err.find("Scaffold-GS anchors"), std::string::npos) << run.err;
+  run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " +
+                   Path("explicit_results.json") + " --config gscpr --seed 1",
+               *work_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const ResultSet scaffold = ReadResults((*work_ / "scaffold_results.json").string());
+  const ResultSet explicit_map = ReadResults((*work_ / "explicit_results.json").string());
+  ASSERT_EQ(scaffold.results.size(), explicit_map.results.size());
+  int compared_ok = 0;
+  for (std::size_t i = 0; i < scaffold.results.size(); ++i) {
+    const QueryResult& a = explicit_map.results[i];
+    const QueryResult& b = scaffold.results[i];
+    EXPECT_EQ(a.name, b.name);
+    // Where the explicit map passes narrowly, the distilled one (~35 dB of
+    // it) may not; elsewhere the statuses agree.
+    if (a.status != QueryStatus::kOk || a.num_inliers >= 60) {
+      compared_ok += a.status == QueryStatus::kOk;
+      EXPECT_EQ(a.status, b.status) << a.name << ": " << b.reason;
+      EXPECT_EQ(a.pose_source, b.pose_source) << a.name;
+      EXPECT_EQ(a.covariance.has_value(), b.covariance.has_value()) << a.name;
+    }
+  }
+  EXPECT_GE(compared_ok, 1);
+  // The same JSON keys per result.
+  const nlohmann::json a = nlohmann::json::parse(ReadText(*work_ / "explicit_results.json"));
+  const nlohmann::json b = nlohmann::json::parse(ReadText(*work_ / "scaffold_results.json"));
+  for (std::size_t i = 0; i < a["results"].size(); ++i) {
+    std::vector<std::string> keys_a, keys_b;
+    for (const auto& item : a["results"][i].items()) keys_a.push_back(item.key());
+    for (const auto& item : b["results"][i].items()) keys_b.push_back(item.key());
+    EXPECT_EQ(keys_a, keys_b) << i;
+  }
 }
 
 TEST_F(UgsLocCli, BadInputIsAOneLineErrorNamingTheProblem) {

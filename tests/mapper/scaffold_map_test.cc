@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/numeric_csv.h"
 #include "ugs/commands/render_command.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/error.h"
@@ -36,16 +37,7 @@ fs::path Fixture(const std::string& name) { return fs::path(UGS_SOURCE_DIR) / "t
 // The neural Gaussians torch decoded for a fixture view (expected/view_N.csv:
 // element,x,y,z,opacity,scale_x..z,qw..qz,r,g,b) as a raw cloud.
 GaussianCloud TorchDecoded(const fs::path& csv) {
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::vector<double>> rows;
-  while (std::getline(in, line)) {
-    std::stringstream fields(line);
-    std::string field;
-    rows.emplace_back();
-    while (std::getline(fields, field, ',')) rows.back().push_back(std::stod(field));
-  }
+  const std::vector<std::vector<double>> rows = test::ReadNumericCsv(csv.string());
   GaussianCloud cloud;
   cloud.resize(rows.size());
   for (std::size_t i = 0; i < rows.size(); ++i) {

@@ -2,6 +2,7 @@
 // here from scaffold-gs.md section 3 (plain loops, double), the prefilter's
 // edge cases, thread-count determinism, validation, and the TorchScript
 // fixtures written by the reference code's own modules.
+#include "render_support/random_mlp.h"
 #include "ugs/render/scaffold_decoder.h"
 
 #include <gtest/gtest.h>
@@ -44,22 +45,6 @@ struct Flavour {
   int feat_dim = 12;
   int n_offsets = 5;
 };
-
-void RandomLayer(std::mt19937_64& rng, int in, int out, LinearLayer* layer) {
-  const double bound = 1.0 / std::sqrt(double(in));
-  std::uniform_real_distribution<double> u(-bound, bound);
-  layer->in = in;
-  layer->out = out;
-  layer->weight.resize(std::size_t(in) * out);
-  layer->bias.resize(out);
-  for (float& w : layer->weight) w = static_cast<float>(u(rng));
-  for (float& b : layer->bias) b = static_cast<float>(u(rng));
-}
-
-void RandomMlp(std::mt19937_64& rng, int in, int hidden, int out, TwoLayerMlp* mlp) {
-  RandomLayer(rng, in, hidden, &mlp->hidden);
-  RandomLayer(rng, hidden, out, &mlp->output);
-}
 
 PinholeCamera DecoderTestCamera() {
   PinholeCamera camera;
@@ -114,10 +99,10 @@ ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uin
     for (std::size_t i = 0; i < f; ++i) model.features[f * a + i] = static_cast<float>(normal(rng));
   }
   const int fd = c.feat_dim, kd = c.n_offsets;
-  RandomMlp(rng, c.opacity_input_dim(), fd, kd, &model.opacity_mlp);
-  RandomMlp(rng, c.cov_input_dim(), fd, 7 * kd, &model.cov_mlp);
-  RandomMlp(rng, c.color_input_dim(), fd, 3 * kd, &model.color_mlp);
-  if (c.use_feat_bank) RandomMlp(rng, 4, fd, 3, &model.feature_bank_mlp);
+  test::RandomTwoLayerMlp(rng, c.opacity_input_dim(), fd, kd, &model.opacity_mlp);
+  test::RandomTwoLayerMlp(rng, c.cov_input_dim(), fd, 7 * kd, &model.cov_mlp);
+  test::RandomTwoLayerMlp(rng, c.color_input_dim(), fd, 3 * kd, &model.color_mlp);
+  if (c.use_feat_bank) test::RandomTwoLayerMlp(rng, 4, fd, 3, &model.feature_bank_mlp);
   if (c.appearance_dim > 0) {
     model.num_appearance_embeddings = 4;
     model.appearance_embedding.resize(4 * std::size_t(c.appearance_dim));

@@ -126,6 +126,15 @@ inline double Norm(const std::vector<double>& v) {
   return std::sqrt(sum);
 }
 
+// A reduce for samples of four values per pixel (r, g, b, depth): the sums of
+// the squared derivatives of the colour and of the depth, the quantities a
+// Fisher diagonal with colour and depth outputs is checked on.
+inline std::vector<double> SquareSumsOfColourAndDepth(const std::vector<double>& d, const std::vector<uint8_t>&) {
+  std::vector<double> sums(2, 0.0);
+  for (std::size_t j = 0; j < d.size(); ++j) sums[j % 4 == 3] += d[j] * d[j];
+  return sums;
+}
+
 // reduce maps the per-value derivatives (0 at dropped pixels) and the
 // per-pixel stability to the quantities checked (e.g. the loss over the
 // stable pixels, or the sums of squares).

@@ -99,7 +99,7 @@ FisherDiagonal Accumulate(const GaussianCloud& cloud, const std::vector<PosedIma
 
 }  // namespace
 
-std::string FisherOptions::Validate() const {
+std::string ValidateFisherRenders(const RenderOptions& render, FisherOutput output) {
   if (std::string error = render.Validate(); !error.empty()) return "render: " + error;
   for (int c = 0; c < 3; ++c)
     if (render.background[c] != 0.0f)
@@ -109,6 +109,8 @@ std::string FisherOptions::Validate() const {
     return "output is not a FisherOutput value";
   return "";
 }
+
+std::string FisherOptions::Validate() const { return ValidateFisherRenders(render, output); }
 
 std::vector<std::string> FisherParameterNames(int sh_degree, bool include_higher_sh) {
   std::vector<std::string> names(std::begin(kBaseParameterNames), std::end(kBaseParameterNames));

@@ -94,13 +94,7 @@ void CheckDiagonalShape(const ScaffoldFisherDiagonal& fisher) {
 }  // namespace
 
 std::string ScaffoldFisherOptions::Validate() const {
-  if (std::string error = render.Validate(); !error.empty()) return "render: " + error;
-  for (int c = 0; c < 3; ++c)
-    if (render.background[c] != 0.0f)
-      return "render.background must be black (the Fisher renders' contract), got channel " + std::to_string(c) +
-             " = " + std::to_string(render.background[c]);
-  if (output != FisherOutput::kRgb && output != FisherOutput::kDepth && output != FisherOutput::kRgbAndDepth)
-    return "output is not a FisherOutput value";
+  if (std::string error = ValidateFisherRenders(render, output); !error.empty()) return error;
   if (std::string error = decode.Validate(); !error.empty()) return "decode: " + error;
   return "";
 }

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/numeric_csv.h"
 #include "formats/map/map_test_util.h"
 #include "ugs/formats/map_file.h"
 
@@ -100,26 +101,12 @@ TEST(MapScaffoldTest, BadScaffoldMapsAreRejectedOnWrite) {
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
-// Parses the fixture's CSV (written from the map in memory by the program
-// that wrote the version 1 file, before version 2 existed).
-std::vector<std::vector<double>> ReadCsv(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);  // header
-  std::vector<std::vector<double>> rows;
-  while (std::getline(in, line)) {
-    std::stringstream fields(line);
-    std::string field;
-    rows.emplace_back();
-    while (std::getline(fields, field, ',')) rows.back().push_back(std::stod(field));
-  }
-  return rows;
-}
-
 TEST(MapScaffoldTest, VersionOneFilesStillRead) {
   const std::string fixture = std::string(UGS_SOURCE_DIR) + "/tests/fixtures/map_v1/random12_sh1";
   const UncertaintyMap map = ReadMapFile(fixture + ".vdb");
-  const std::vector<std::vector<double>> rows = ReadCsv(fixture + ".csv");
+  // The values, written from the map in memory by the program that wrote
+  // the version 1 file, before version 2 existed.
+  const std::vector<std::vector<double>> rows = test::ReadNumericCsv(fixture + ".csv");
   ASSERT_EQ(rows.size(), 12u);
   const GaussianCloud& cloud = Cloud(map);
   ASSERT_EQ(cloud.size(), 12u);

@@ -53,6 +53,9 @@ struct ScaffoldGsConfig {
   // Empty when the shape is usable (F, k >= 1; F divisible by 4 with the
   // feature bank; A >= 0; voxel_size finite); else a sentence naming the field.
   std::string Validate() const;
+  // One-line JSON object with the fields above, named as in cfg_args, in
+  // this order (the map file's metadata and `ugs-map inspect` use it).
+  std::string ToJson() const;
   bool operator==(const ScaffoldGsConfig&) const = default;
 };
 

@@ -36,6 +36,17 @@ ImportReport Import(const ImportOptions& options);
 
 std::string DescribeImportReport(const ImportOptions& options, const ImportReport& report);
 
+// What writing a map file took: every ugs-map command that writes one
+// reports it.
+struct MapWriteFigures {
+  double seconds = 0;
+  std::size_t file_bytes = 0;
+};
+
+// Stamps map's provenance with created_by and ProvenanceTimestamp(), writes
+// it (ugs::WriteMapFile) and measures the write. Throws as WriteMapFile.
+MapWriteFigures StampAndWriteMapFile(const std::string& path, const std::string& created_by, UncertaintyMap* map);
+
 // ISO 8601 UTC, for map provenance; SOURCE_DATE_EPOCH (the
 // reproducible-builds convention) fixes it so that the same inputs give
 // byte-identical map files.

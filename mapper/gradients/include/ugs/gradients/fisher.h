@@ -28,6 +28,11 @@ enum class FisherOutput {
   kRgbAndDepth,  // both: four channels per pixel
 };
 
+// The checks every Fisher accumulation makes of its renders: valid render
+// options with a black background (the contract of the Fisher renders) and a
+// FisherOutput value. Empty when valid; otherwise a sentence naming the field.
+std::string ValidateFisherRenders(const RenderOptions& render, FisherOutput output);
+
 struct FisherOptions {
   FisherOutput output = FisherOutput::kRgb;
   // Also every higher SH coefficient (f_rest_*), after the 14 base parameters.
