@@ -213,8 +213,11 @@ int BenchScaffold(const char* self, const ugs::GaussianCloud& cloud, int repeats
   ugs::ScaffoldGsModel model;
   const double folder_load = TimeIt(repeats, [&] { model = ugs::ReadScaffoldCheckpoint(folder.string()); });
   const double folder_bytes = double(FolderBytes(folder));
-  std::printf("Scaffold-GS: %zu anchors x %d offsets (F %d); checkpoint folder (baseline): %.2f MB, load %.3f s\n",
-              model.num_anchors(), model.config.n_offsets, model.config.feat_dim, folder_bytes / 1e6, folder_load);
+  std::printf(
+      "Scaffold-GS: %zu anchors x %d offsets (F %d); checkpoint folder (baseline): %.2f MB, load %.3f s (fresh "
+      "process %.3f s)\n",
+      model.num_anchors(), model.config.n_offsets, model.config.feat_dim, folder_bytes / 1e6, folder_load,
+      ColdLoad(self, folder.string(), repeats));
   for (bool baked : {false, true}) {
     ugs::UncertaintyMap map;
     map.model = model;
@@ -253,13 +256,18 @@ int main(int argc, char** argv) {
   app.add_option("--sh-degree", sh_degree, "pad the SH to this degree with random bands")->check(CLI::Range(0, 3));
   app.add_option("--repeats", repeats, "timed loads per variant (median reported)")->check(CLI::PositiveNumber);
   std::string load_once;
-  app.add_option("--load-once", load_once, "only load this map once and print the seconds (used for cold loads)");
+  app.add_option("--load-once", load_once,
+                 "only load this map (or Scaffold-GS folder) once and print the seconds (used for cold loads)");
   bool scaffold = false;
   app.add_flag("--scaffold", scaffold,
                "a Scaffold-GS map with the splat's means as anchors: checkpoint folder against map file");
   CLI11_PARSE(app, argc, argv);
   if (!load_once.empty()) {
-    std::printf("%.4f\n", TimeIt(1, [&] { ugs::ReadMapFile(load_once); }));
+    const bool folder = std::filesystem::is_directory(load_once);
+    std::printf("%.4f\n", TimeIt(1, [&] {
+      if (folder) ugs::ReadScaffoldCheckpoint(load_once);
+      else ugs::ReadMapFile(load_once);
+    }));
     return 0;
   }
 

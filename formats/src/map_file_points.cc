@@ -5,6 +5,7 @@
 #include <openvdb/points/PointAttribute.h>
 #include <openvdb/points/PointCount.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -146,14 +147,38 @@ using FloatHandle = std::unique_ptr<vdbp::AttributeHandle<float>>;
 using Vec3Handle = std::unique_ptr<vdbp::AttributeHandle<vdb::Vec3f>>;
 
 // A float attribute copied into values[index * stride + m].
+// The writer stores every attribute with NullCodec; such an array that is
+// not uniform (collapsed to one value) is read straight from its buffer: a
+// handle's get() is an indirect call per value, which dominated the load of
+// wide attributes (a Scaffold-GS anchor has 76 floats).
+const float* RawFloats(const vdbp::AttributeArray& array) {
+  using Raw = vdbp::TypedAttributeArray<float, vdbp::NullCodec>;
+  if (!array.isType<Raw>() || array.isUniform()) return nullptr;
+  return static_cast<const Raw&>(array).constData();
+}
+
 struct FloatField {
   FloatHandle handle;
   std::vector<float>* values;
   std::size_t stride;
+  const float* raw = nullptr;  // the buffer, where RawFloats gives one
   void Copy(vdb::Index p, std::size_t index) const {
-    for (std::size_t m = 0; m < stride; ++m) (*values)[index * stride + m] = handle->get(p, static_cast<vdb::Index>(m));
+    float* out = values->data() + index * stride;
+    if (raw) {
+      std::copy_n(raw + std::size_t(p) * stride, stride, out);
+      return;
+    }
+    for (std::size_t m = 0; m < stride; ++m) out[m] = handle->get(p, static_cast<vdb::Index>(m));
   }
 };
+
+// A float attribute of a leaf, checked for type and stride, copied into values.
+FloatField OpenFloatField(const std::string& path, const vdbp::PointDataTree::LeafNodeType& leaf,
+                          const std::string& name, std::vector<float>* values, std::size_t stride) {
+  FloatField field{RequireAttribute<float>(path, leaf, name, static_cast<vdb::Index>(stride)), values, stride};
+  field.raw = RawFloats(leaf.constAttributeArray(leaf.attributeSet().find(name)));
+  return field;
+}
 
 // Walks every point of a point grid: checks offsets and the count, and hands
 // each point's (leaf, position, world position, original index) to a
@@ -245,7 +270,7 @@ class PerElementFields {
 
  private:
   FloatField Field(const vdbp::PointDataTree::LeafNodeType& leaf, const char* name, std::vector<float>* values) {
-    return {RequireAttribute<float>(path_, leaf, name, static_cast<vdb::Index>(stride_)), values, stride_};
+    return OpenFloatField(path_, leaf, name, values, stride_);
   }
 
   const std::string& path_;
@@ -265,9 +290,8 @@ void ReadGaussianGrid(const std::string& path, const vdbp::PointDataGrid& grid, 
   PointGridWalker(path, kGaussiansGrid, shape.num_points).Walk(grid, [&](const auto& leaf) {
     Vec3Handle log_scale = RequireAttribute<vdb::Vec3f>(path, leaf, kLogScaleAttribute);
     std::vector<FloatField> fields;
-    fields.push_back({RequireAttribute<float>(path, leaf, kRotationAttribute, kRotationStride), &cloud.rotations,
-                      kRotationStride});
-    fields.push_back({RequireAttribute<float>(path, leaf, kOpacityAttribute), &cloud.opacity_logits, 1});
+    fields.push_back(OpenFloatField(path, leaf, kRotationAttribute, &cloud.rotations, kRotationStride));
+    fields.push_back(OpenFloatField(path, leaf, kOpacityAttribute, &cloud.opacity_logits, 1));
     std::vector<Vec3Handle> sh;
     for (int k = 0; k < k_count; ++k) sh.push_back(RequireAttribute<vdb::Vec3f>(path, leaf, ShAttribute(k)));
     for (FloatField& f : per_element.Open(leaf)) fields.push_back(std::move(f));
@@ -301,7 +325,7 @@ void ReadAnchorGrid(const std::string& path, const vdbp::PointDataGrid& grid, co
   PointGridWalker(path, kAnchorsGrid, n).Walk(grid, [&](const auto& leaf) {
     std::vector<FloatField> fields;
     const auto add = [&](const char* name, std::vector<float>* values, std::size_t stride) {
-      fields.push_back({RequireAttribute<float>(path, leaf, name, static_cast<vdb::Index>(stride)), values, stride});
+      fields.push_back(OpenFloatField(path, leaf, name, values, stride));
     };
     add(kOffsetAttribute, &model.offsets, 3 * k);
     add(kFeatureAttribute, &model.features, f);

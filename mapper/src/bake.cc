@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdint>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
@@ -166,8 +167,10 @@ std::pair<std::string, std::string> ScaffoldFisherCsvPaths(const std::string& pa
 namespace {
 
 // The explicit map's information and its reduction.
+// seen[i]: element i was blended into some pixel of some view.
 void BakeGaussians(const BakeOptions& options, const GaussianCloud& cloud, const std::vector<PosedImage>& views,
-                   const std::function<void(int, int)>& progress, UncertaintyMap* map, BakeReport* report) {
+                   const std::function<void(int, int)>& progress, UncertaintyMap* map, BakeReport* report,
+                   std::vector<uint8_t>* seen) {
   FisherOptions fisher_options;
   fisher_options.output = ParseFisherOutput(options.output);
   fisher_options.render.num_threads = options.num_threads;
@@ -177,10 +180,16 @@ void BakeGaussians(const BakeOptions& options, const GaussianCloud& cloud, const
     report->fisher_csv_paths = {options.fisher_csv_path};
   }
   ReduceFisher(fisher, report->parameter_groups, options.lambda, &map->uncertainty, &map->information);
+  seen->assign(fisher.num_gaussians, 0);
+  for (std::size_t i = 0; i < fisher.num_gaussians; ++i)
+    for (int k = 0; k < fisher.params_per_gaussian; ++k) (*seen)[i] |= fisher.at(i, k) > 0;
 }
 
+// seen[e]: neural Gaussian e was blended into some pixel of some view (its
+// offset has information; its anchor's feature may have some regardless).
 void BakeScaffold(const BakeOptions& options, const ScaffoldGsModel& model, const std::vector<PosedImage>& views,
-                  const std::function<void(int, int)>& progress, UncertaintyMap* map, BakeReport* report) {
+                  const std::function<void(int, int)>& progress, UncertaintyMap* map, BakeReport* report,
+                  std::vector<uint8_t>* seen) {
   ScaffoldFisherOptions fisher_options;
   fisher_options.output = ParseFisherOutput(options.output);
   fisher_options.render.num_threads = options.num_threads;
@@ -192,6 +201,9 @@ void BakeScaffold(const BakeOptions& options, const ScaffoldGsModel& model, cons
     report->fisher_csv_paths = {offsets, features};
   }
   ReduceScaffoldFisher(fisher, report->parameter_groups, options.lambda, &map->uncertainty, &map->information);
+  seen->assign(model.num_neural_gaussians(), 0);
+  for (std::size_t e = 0; e < seen->size(); ++e)
+    (*seen)[e] = fisher.offsets[3 * e] > 0 || fisher.offsets[3 * e + 1] > 0 || fisher.offsets[3 * e + 2] > 0;
   report->num_anchors = model.num_anchors();
   report->kept_fraction = fisher.mean_kept_fraction;
   map->provenance.kept_fraction = fisher.mean_kept_fraction;
@@ -228,14 +240,18 @@ BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>&
   report.fisher_height = views.front().camera.height;
 
   const auto start = std::chrono::steady_clock::now();
+  std::vector<uint8_t> seen;
   if (const auto* scaffold = std::get_if<ScaffoldGsModel>(&map.model)) {
-    BakeScaffold(options, *scaffold, views, progress, &map, &report);
+    BakeScaffold(options, *scaffold, views, progress, &map, &report, &seen);
   } else {
-    BakeGaussians(options, std::get<GaussianCloud>(map.model), views, progress, &map, &report);
+    BakeGaussians(options, std::get<GaussianCloud>(map.model), views, progress, &map, &report, &seen);
   }
   report.fisher_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  for (float info : map.information) report.num_unconstrained += info == 0.0f;
-  const std::vector<double> values(map.uncertainty.begin(), map.uncertainty.end());
+  std::vector<double> values;
+  for (std::size_t e = 0; e < seen.size(); ++e) {
+    if (seen[e]) values.push_back(map.uncertainty[e]);
+    else ++report.num_unconstrained;
+  }
   report.uncertainty_p5 = Percentile(values, 5);
   report.uncertainty_p50 = Percentile(values, 50);
   report.uncertainty_p95 = Percentile(values, 95);
@@ -273,8 +289,8 @@ std::string DescribeBakeReport(const BakeOptions& options, const BakeReport& rep
   }
   char text[1024];
   std::snprintf(text, sizeof(text),
-                "baked %s over %d views (%dx%d, %s) in %.1f s; uncertainty p5 %.3g, median %.3g, p95 %.3g; "
-                "%zu %s unconstrained by any view; wrote %s (%.1f MB) in %.2f s",
+                "baked %s over %d views (%dx%d, %s) in %.1f s; uncertainty of the constrained ones p5 %.3g, median "
+                "%.3g, p95 %.3g; %zu %s unconstrained by any view (never rendered); wrote %s (%.1f MB) in %.2f s",
                 what, report.num_views, report.fisher_width, report.fisher_height, options.output.c_str(),
                 report.fisher_seconds, report.uncertainty_p5, report.uncertainty_p50, report.uncertainty_p95,
                 report.num_unconstrained, scaffold ? "neural Gaussians" : "Gaussians", options.output_path.c_str(),

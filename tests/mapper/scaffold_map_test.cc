@@ -19,8 +19,10 @@
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/error.h"
 #include "ugs/formats/image.h"
+#include "ugs/formats/map_file.h"
 #include "ugs/formats/map_source.h"
 #include "ugs/formats/splat_io.h"
+#include "ugs/mapper/bake.h"
 #include "ugs/mapper/export.h"
 #include "ugs/mapper/import.h"
 #include "ugs/mapper/inspect.h"
@@ -217,6 +219,68 @@ TEST_F(ScaffoldMapTest, ExportAtOneViewIsTheDecodedCloudAndMergedExportsRenderCl
     const RenderResult b = Render(all, v.camera, v.cam_from_world, render);
     EXPECT_GE(Psnr(a.rgb, b.rgb), 25.0) << v.name;
   }
+}
+
+// The fixture's three views as a transforms.json.
+std::string WriteFixtureViews(const fs::path& folder, const fs::path& out) {
+  CameraSet set;
+  for (int v = 0; v < 3; ++v) {
+    const CameraJson c = ReadCameraJson((folder / "expected" / ("view_" + std::to_string(v) + ".camera.json")).string());
+    set.images.push_back(PosedImage{});
+    set.images.back().name = "view_" + std::to_string(v) + ".png";
+    set.images.back().camera = c.camera;
+    set.images.back().cam_from_world = c.cam_from_world;
+  }
+  WriteTransformsJson(out.string(), set);
+  return out.string();
+}
+
+TEST_F(ScaffoldMapTest, BakedScaffoldMapsRenderTheirUncertainty) {
+  const fs::path folder = Fixture("full");
+  BakeOptions bake;
+  bake.map_path = folder.string();
+  bake.cameras_path = WriteFixtureViews(folder, dir_ / "views.json");
+  bake.output_path = (dir_ / "baked.vdb").string();
+  bake.fisher_csv_path = (dir_ / "fisher.csv").string();
+  const BakeReport report = Bake(bake);
+  EXPECT_EQ(report.model, "scaffold-gs");
+  EXPECT_EQ(report.parameter_groups, (std::vector<std::string>{"offset", "feature"}));
+  ASSERT_EQ(report.fisher_csv_paths.size(), 2u);
+  EXPECT_TRUE(fs::exists(dir_ / "fisher_offsets.csv"));
+  EXPECT_TRUE(fs::exists(dir_ / "fisher_features.csv"));
+  const UncertaintyMap map = ReadMapFile(bake.output_path);
+  ASSERT_EQ(map.uncertainty.size(), NumElements(map.model));
+  EXPECT_GT(map.provenance.kept_fraction, 0.0);
+  EXPECT_EQ(map.provenance.parameter_set, "offset,feature");
+  // The offsets CSV's x,y,z of element e and the features CSV's row of its
+  // anchor give back the baked value: the definition in docs/uncertainty.md.
+  const std::vector<std::vector<double>> offsets = test::ReadNumericCsv((dir_ / "fisher_offsets.csv").string());
+  const std::vector<std::vector<double>> features = test::ReadNumericCsv((dir_ / "fisher_features.csv").string());
+  const int k = std::get<ScaffoldGsModel>(map.model).config.n_offsets;
+  ASSERT_EQ(offsets.size(), map.uncertainty.size());
+  for (std::size_t e = 0; e < offsets.size(); e += 7) {
+    double u = 0;
+    for (int c = 0; c < 3; ++c) u += 1.0 / (offsets[e][2 + c] + bake.lambda);
+    const std::vector<double>& row = features[e / k];
+    for (std::size_t f = 1; f < row.size(); ++f) u += 1.0 / (row[f] + bake.lambda);
+    EXPECT_NEAR(map.uncertainty[e], u, 1e-5 * u) << "element " << e;
+  }
+
+  RenderCommandOptions render = RenderOptionsFor(bake.output_path, (folder / "expected" / "view_1.camera.json").string(),
+                                                 "baked.exr");
+  render.colormap = true;
+  const RenderCommandReport rendered = RunRenderCommand(render);
+  EXPECT_TRUE(fs::exists(rendered.colormap_path));
+  int width = 0, height = 0;
+  bool found = false;
+  for (const ExrChannel& c : ReadExr(render.output_path, &width, &height)) {
+    if (c.name != "uncertainty") continue;
+    found = true;
+    EXPECT_GT(*std::max_element(c.values.begin(), c.values.end()), 0.0f);
+  }
+  EXPECT_TRUE(found);
+  const nlohmann::json summary = nlohmann::json::parse(InspectMap(bake.output_path));
+  EXPECT_DOUBLE_EQ(summary["kept_fraction"]["mean"].get<double>(), map.provenance.kept_fraction);
 }
 
 TEST_F(ScaffoldMapTest, BadSourcesAreOneLineErrorsNamingTheFile) {

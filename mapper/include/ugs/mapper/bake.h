@@ -49,8 +49,11 @@ struct BakeReport {
   int num_views = 0;
   int fisher_width = 0, fisher_height = 0;
   double fisher_seconds = 0, write_seconds = 0;
-  double uncertainty_p5 = 0, uncertainty_p50 = 0, uncertainty_p95 = 0;
-  std::size_t num_unconstrained = 0;  // Gaussians with zero information
+  double uncertainty_p5 = 0, uncertainty_p50 = 0, uncertainty_p95 = 0;  // of the constrained elements
+  // Elements no view constrains (never blended into a pixel: for Scaffold-GS,
+  // neural Gaussians no view keeps); they never render either. The
+  // percentiles above are over the others.
+  std::size_t num_unconstrained = 0;
   std::size_t file_bytes = 0;
 };
 
