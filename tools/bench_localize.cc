@@ -54,6 +54,33 @@ struct Variant {
   ugs::LocalizeOptions options;
 };
 
+// The median baked uncertainty of the elements (Gaussians, or neural
+// Gaussians by their centres) in the poorly seen region against the rest,
+// over the elements some view constrains (seen).
+void PrintRegionContrast(const ugs::UncertaintyMap& map, const ugs::SceneRegion& region,
+                         const std::vector<uint8_t>& seen) {
+  std::vector<double> inside, outside;
+  const auto centre = [&](std::size_t e) -> Eigen::Vector3d {
+    if (const auto* cloud = std::get_if<ugs::GaussianCloud>(&map.model))
+      return Eigen::Vector3d(cloud->means[3 * e], cloud->means[3 * e + 1], cloud->means[3 * e + 2]);
+    const ugs::ScaffoldGsModel& m = std::get<ugs::ScaffoldGsModel>(map.model);
+    const std::size_t a = e / m.config.n_offsets;
+    Eigen::Vector3d x;
+    for (int c = 0; c < 3; ++c) x[c] = m.anchors[3 * a + c] + m.offsets[3 * e + c] * std::exp(m.scalings[6 * a + c]);
+    return x;
+  };
+  for (std::size_t e = 0; e < map.uncertainty.size(); ++e)
+    if (seen[e]) (region.box.Contains(centre(e)) ? inside : outside).push_back(map.uncertainty[e]);
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v.empty() ? NAN : v[v.size() / 2];
+  };
+  std::printf("baked uncertainty, median over the constrained elements: %.4g in the poorly seen region (%s, %zu), "
+              "%.4g elsewhere (%zu): %.1fx\n",
+              median(inside), region.name.c_str(), inside.size(), median(outside), outside.size(),
+              median(inside) / median(outside));
+}
+
 // The imperfect map as explicit Gaussians, baked as `ugs-map bake` does.
 ugs::UncertaintyMap BakedExplicitMap(const ugs::SynthScene& scene, const std::vector<ugs::PosedImage>& views,
                                      const ugs::BakeOptions& bake, int threads) {
@@ -64,6 +91,9 @@ ugs::UncertaintyMap BakedExplicitMap(const ugs::SynthScene& scene, const std::ve
   ugs::UncertaintyMap map;
   map.model = scene.imperfect;
   ugs::ReduceFisher(fisher, {"mean"}, bake.lambda, &map.uncertainty, &map.information);
+  std::vector<uint8_t> seen(map.uncertainty.size());
+  for (std::size_t i = 0; i < seen.size(); ++i) seen[i] = map.information[i] > 0;
+  PrintRegionContrast(map, scene.poorly_seen, seen);
   return map;
 }
 
@@ -97,6 +127,11 @@ ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::Sy
   ugs::ReduceScaffoldFisher(fisher, {"offset", "feature"}, bake.lambda, &map.uncertainty, &map.information);
   std::printf("scaffold bake: %zu views at %d px, %.1f s, %.0f %% of the visible neural Gaussians kept\n",
               views.size(), bake.width, Seconds(t0), 100 * fisher.mean_kept_fraction);
+  // Constrained: kept and blended somewhere (its offset has information).
+  std::vector<uint8_t> seen(map.uncertainty.size());
+  for (std::size_t e = 0; e < seen.size(); ++e)
+    seen[e] = fisher.offsets[3 * e] > 0 || fisher.offsets[3 * e + 1] > 0 || fisher.offsets[3 * e + 2] > 0;
+  PrintRegionContrast(map, scene.poorly_seen, seen);
   return map;
 }
 
