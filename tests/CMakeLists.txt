@@ -2,7 +2,7 @@ include(GoogleTest)
 
 # Test-only helpers shared by the render, gradient and mapper tests: a slow,
 # obvious reference renderer, random scenes, finite differences.
-add_library(ugs_render_test_support STATIC render_support/random_mlp.cc render_support/random_scene.cc
+add_library(ugs_render_test_support STATIC render_support/scaffold_models.cc render_support/random_scene.cc
                                            render_support/reference_renderer.cc)
 target_include_directories(ugs_render_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ugs_render_test_support PUBLIC ugs_render ugs_formats)

@@ -11,7 +11,7 @@ endfunction()
 
 # Synthetic Scaffold-GS models for the benches (never in a production library).
 add_library(ugs_bench_scaffold_models STATIC synthetic_scaffold.cc
-                                            ${CMAKE_SOURCE_DIR}/tests/render_support/random_mlp.cc)
+                                            ${CMAKE_SOURCE_DIR}/tests/render_support/scaffold_models.cc)
 target_include_directories(ugs_bench_scaffold_models PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_link_libraries(ugs_bench_scaffold_models PUBLIC ugs_render ugs_formats PRIVATE ugs_render_internal)
 

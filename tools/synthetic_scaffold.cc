@@ -6,7 +6,7 @@
 #include <map>
 #include <random>
 
-#include "render_support/random_mlp.h"
+#include "render_support/scaffold_models.h"
 #include "ugs/render/internal/scaffold_decode.h"
 
 namespace ugs::tools {

@@ -3,7 +3,7 @@
 // group, every config flavour), and end to end through the rasterizer (a
 // weighted sum of the render). Then determinism, validation and Adam
 // against a hand computation.
-#include "render_support/random_mlp.h"
+#include "render_support/scaffold_models.h"
 #include "ugs/gradients/scaffold_backward.h"
 
 #include <gtest/gtest.h>
@@ -69,15 +69,8 @@ Rigid3d TestPose() {
   return Rigid3d(q, Eigen::Vector3d(0.2, -0.1, 0.5));
 }
 
-// Anchors in front of the camera (a tenth behind it or beyond the image, so
-// the prefilter drops some), with small log-scales so that the neural
-// Gaussians are a few pixels wide.
-ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uint64_t seed, double log_scale = -3.0) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  ScaffoldGsModel model;
-  ScaffoldGsConfig& c = model.config;
+ScaffoldGsConfig ConfigOf(const Flavour& flavour) {
+  ScaffoldGsConfig c;
   c.feat_dim = flavour.feat_dim;
   c.n_offsets = flavour.n_offsets;
   c.appearance_dim = flavour.appearance_dim;
@@ -85,13 +78,19 @@ ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uin
   c.add_opacity_dist = flavour.opacity_dist;
   c.add_cov_dist = flavour.cov_dist;
   c.add_color_dist = flavour.color_dist;
+  return c;
+}
+
+// Anchors in front of the camera (a tenth behind it or beyond the image, so
+// the prefilter drops some), with small log-scales so that the neural
+// Gaussians are a few pixels wide.
+ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uint64_t seed, double log_scale = -3.0) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  ScaffoldGsModel model = test::SizedScaffoldModel(ConfigOf(flavour), num_anchors);
+  const ScaffoldGsConfig& c = model.config;
   const std::size_t n = num_anchors, k = c.n_offsets, f = c.feat_dim;
-  model.anchors.resize(3 * n);
-  model.offsets.resize(3 * n * k);
-  model.features.resize(n * f);
-  model.scalings.resize(6 * n);
-  model.rotations.assign(4 * n, 0.0f);
-  model.opacity_logits.assign(n, -2.197f);
   const PinholeCamera camera = TestCamera();
   const Rigid3d world_from_cam = TestPose().Inverse();
   for (std::size_t a = 0; a < n; ++a) {

@@ -4,7 +4,7 @@
 // exactly against the explicit Fisher of the decoded clouds, the cross terms
 // between an anchor's Gaussians (absent from the per-Gaussian
 // approximation), determinism, validation and the CSV files.
-#include "render_support/random_mlp.h"
+#include "render_support/scaffold_models.h"
 #include "ugs/gradients/scaffold_fisher.h"
 
 #include <gtest/gtest.h>

@@ -62,6 +62,20 @@ double Psnr(const std::vector<float>& a, const std::vector<float>& b) {
   return mse == 0 ? std::numeric_limits<double>::infinity() : 10 * std::log10(1.0 / mse);
 }
 
+// The fixture's three views as a transforms.json.
+std::string WriteFixtureViews(const fs::path& folder, const fs::path& out) {
+  CameraSet set;
+  for (int v = 0; v < 3; ++v) {
+    const CameraJson c = ReadCameraJson((folder / "expected" / ("view_" + std::to_string(v) + ".camera.json")).string());
+    set.images.push_back(PosedImage{});
+    set.images.back().name = "view_" + std::to_string(v) + ".png";
+    set.images.back().camera = c.camera;
+    set.images.back().cam_from_world = c.cam_from_world;
+  }
+  WriteTransformsJson(out.string(), set);
+  return out.string();
+}
+
 class ScaffoldMapTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -135,21 +149,7 @@ TEST_F(ScaffoldMapTest, InspectReportsAnchorsMlpsAndConfig) {
   EXPECT_GT(folder["appearance_embeddings"].get<int>(), 0);
 
   InspectOptions with_views;
-  with_views.cameras_path = (dir_ / "views.json").string();
-  {
-    // The fixture's views as a transforms-free camera set: a COLMAP-free
-    // route is a transforms.json written with the library.
-    CameraSet set;
-    for (int v = 0; v < 3; ++v) {
-      const CameraJson c = ReadCameraJson((Fixture("default") / "expected" / ("view_" + std::to_string(v) + ".camera.json")).string());
-      PosedImage image;
-      image.name = "view_" + std::to_string(v) + ".png";
-      image.camera = c.camera;
-      image.cam_from_world = c.cam_from_world;
-      set.images.push_back(image);
-    }
-    WriteTransformsJson(with_views.cameras_path, set);
-  }
+  with_views.cameras_path = WriteFixtureViews(Fixture("default"), dir_ / "views.json");
   const nlohmann::json measured = nlohmann::json::parse(InspectMap(Fixture("default").string(), with_views));
   ASSERT_TRUE(measured["kept_fraction"].is_object());
   EXPECT_EQ(measured["kept_fraction"]["views"], 3);
@@ -191,16 +191,8 @@ TEST_F(ScaffoldMapTest, ExportAtOneViewIsTheDecodedCloudAndMergedExportsRenderCl
 
   // Merged over the three views with SH degree 1: every Gaussian kept
   // somewhere, means exact; renders close to the per-view decoding.
-  CameraSet set;
-  for (int v = 0; v < 3; ++v) {
-    const CameraJson c = ReadCameraJson((folder / "expected" / ("view_" + std::to_string(v) + ".camera.json")).string());
-    set.images.push_back(PosedImage{});
-    set.images.back().name = "view_" + std::to_string(v) + ".png";
-    set.images.back().camera = c.camera;
-    set.images.back().cam_from_world = c.cam_from_world;
-  }
-  const std::string cameras = (dir_ / "transforms.json").string();
-  WriteTransformsJson(cameras, set);
+  const std::string cameras = WriteFixtureViews(folder, dir_ / "transforms.json");
+  const CameraSet set = ReadTransformsJson(cameras);
   ExportOptions merged = one;
   merged.camera_path.clear();
   merged.cameras_path = cameras;
@@ -219,20 +211,6 @@ TEST_F(ScaffoldMapTest, ExportAtOneViewIsTheDecodedCloudAndMergedExportsRenderCl
     const RenderResult b = Render(all, v.camera, v.cam_from_world, render);
     EXPECT_GE(Psnr(a.rgb, b.rgb), 25.0) << v.name;
   }
-}
-
-// The fixture's three views as a transforms.json.
-std::string WriteFixtureViews(const fs::path& folder, const fs::path& out) {
-  CameraSet set;
-  for (int v = 0; v < 3; ++v) {
-    const CameraJson c = ReadCameraJson((folder / "expected" / ("view_" + std::to_string(v) + ".camera.json")).string());
-    set.images.push_back(PosedImage{});
-    set.images.back().name = "view_" + std::to_string(v) + ".png";
-    set.images.back().camera = c.camera;
-    set.images.back().cam_from_world = c.cam_from_world;
-  }
-  WriteTransformsJson(out.string(), set);
-  return out.string();
 }
 
 TEST_F(ScaffoldMapTest, BakedScaffoldMapsRenderTheirUncertainty) {

@@ -2,7 +2,7 @@
 // here from scaffold-gs.md section 3 (plain loops, double), the prefilter's
 // edge cases, thread-count determinism, validation, and the TorchScript
 // fixtures written by the reference code's own modules.
-#include "render_support/random_mlp.h"
+#include "render_support/scaffold_models.h"
 #include "ugs/render/scaffold_decoder.h"
 
 #include <gtest/gtest.h>
@@ -62,12 +62,8 @@ Rigid3d DecoderTestPose() {
   return Rigid3d(q, Eigen::Vector3d(0.2, -0.1, 0.7));
 }
 
-ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  ScaffoldGsModel model;
-  ScaffoldGsConfig& c = model.config;
+ScaffoldGsConfig ConfigOf(const Flavour& flavour) {
+  ScaffoldGsConfig c;
   c.feat_dim = flavour.feat_dim;
   c.n_offsets = flavour.n_offsets;
   c.appearance_dim = flavour.appearance_dim;
@@ -75,13 +71,16 @@ ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uin
   c.add_opacity_dist = flavour.opacity_dist;
   c.add_cov_dist = flavour.cov_dist;
   c.add_color_dist = flavour.color_dist;
+  return c;
+}
+
+ScaffoldGsModel RandomModel(const Flavour& flavour, std::size_t num_anchors, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  ScaffoldGsModel model = test::SizedScaffoldModel(ConfigOf(flavour), num_anchors);
+  const ScaffoldGsConfig& c = model.config;
   const std::size_t n = num_anchors, k = c.n_offsets, f = c.feat_dim;
-  model.anchors.resize(3 * n);
-  model.offsets.resize(3 * n * k);
-  model.features.resize(n * f);
-  model.scalings.resize(6 * n);
-  model.rotations.resize(4 * n);
-  model.opacity_logits.assign(n, -2.197f);
   const PinholeCamera camera = DecoderTestCamera();
   const Rigid3d world_from_cam = DecoderTestPose().Inverse();
   for (std::size_t a = 0; a < n; ++a) {

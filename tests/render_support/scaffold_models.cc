@@ -1,4 +1,4 @@
-#include "render_support/random_mlp.h"
+#include "render_support/scaffold_models.h"
 
 #include <cmath>
 
@@ -18,6 +18,19 @@ void RandomLinearLayer(std::mt19937_64& rng, int in, int out, LinearLayer* layer
 void RandomTwoLayerMlp(std::mt19937_64& rng, int in, int hidden, int out, TwoLayerMlp* mlp) {
   RandomLinearLayer(rng, in, hidden, &mlp->hidden);
   RandomLinearLayer(rng, hidden, out, &mlp->output);
+}
+
+ScaffoldGsModel SizedScaffoldModel(const ScaffoldGsConfig& config, std::size_t n) {
+  ScaffoldGsModel model;
+  model.config = config;
+  const std::size_t k = config.n_offsets, f = config.feat_dim;
+  model.anchors.assign(3 * n, 0.0f);
+  model.offsets.assign(3 * n * k, 0.0f);
+  model.features.assign(n * f, 0.0f);
+  model.scalings.assign(6 * n, 0.0f);
+  model.rotations.assign(4 * n, 0.0f);
+  model.opacity_logits.assign(n, -2.197f);
+  return model;
 }
 
 }  // namespace ugs::test
