@@ -32,6 +32,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
 find_package(OpenEXR CONFIG REQUIRED)  # the config, not OpenVDB's Find module
+find_package(Ceres REQUIRED)  # the triangulator's point refinement (mapper/triangulation)
 
 # Where the real data written by others lives (never copied here). Tests and
 # benches read it from there and skip when it is absent; UGS_SHARED_DATA in the

@@ -2,6 +2,7 @@
 # Scaffold-GS distillation).
 # Reuses the runtime's renderer; the runtime never uses the mapper.
 add_subdirectory(gradients)
+add_subdirectory(triangulation)
 
 add_library(ugs_mapper
   src/bake.cc
@@ -15,6 +16,7 @@ add_library(ugs_mapper
   src/scaffold_distill.cc
   src/scaffold_distill_anchors.cc
   src/scaffold_distill_command.cc
+  src/scaffold_model_init.cc
   src/synth_layout.cc
   src/synth_scene.cc
   src/synth_trajectory.cc
@@ -27,5 +29,8 @@ target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_gradients PRI
 target_link_libraries(ugs_mapper PRIVATE ugs_render_internal)
 set_source_files_properties(src/scaffold_distill_anchors.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
+# The trainer (mapper/training) builds on the mapper's import and writing.
+add_subdirectory(training)
+
 add_executable(ugs-map src/main.cc)
-target_link_libraries(ugs-map PRIVATE ugs_mapper ugs_commands CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(ugs-map PRIVATE ugs_mapper ugs_training ugs_commands CLI11::CLI11 nlohmann_json::nlohmann_json)

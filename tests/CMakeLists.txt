@@ -46,7 +46,7 @@ ugs_test_executable(render_tests
   LINK ugs_render ugs_render_internal ugs_render_test_support ugs_formats_scaffold nlohmann_json::nlohmann_json
        TBB::tbb)
 ugs_test_executable(gradients_tests
-  SOURCES gradients/fisher_test.cc gradients/rasterizer_backward_test.cc gradients/scaffold_backward_test.cc
+  SOURCES gradients/fisher_test.cc gradients/photometric_loss_test.cc gradients/rasterizer_backward_test.cc gradients/scaffold_backward_test.cc
           gradients/scaffold_fisher_test.cc
   LINK ugs_gradients ugs_render_internal ugs_render_test_support TBB::tbb)
 ugs_test_executable(mapper_tests
@@ -74,6 +74,17 @@ ugs_test_executable(localize_tests
           localize/ugs_loc_cli_test.cc
   LINK ugs_localizer ugs_mapper ugs_eval ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
 
+ugs_test_executable(training_tests
+  SOURCES training/anchor_adjust_test.cc training/trainer_test.cc training/training_photos_test.cc
+          training/train_command_test.cc
+  LINK ugs_training ugs_mapper ugs_render_internal nlohmann_json::nlohmann_json TBB::tbb)
+target_include_directories(training_tests PRIVATE ${CMAKE_SOURCE_DIR}/mapper/training/src)
+
 # The CLI tests run the programs: building a test builds them.
 add_dependencies(mapper_tests ugs-map ugs-loc)
+add_dependencies(training_tests ugs-map)
 add_dependencies(localize_tests ugs-loc)
+ugs_test_executable(triangulation_tests
+  SOURCES triangulation/fox_triangulation_test.cc triangulation/synthetic_corner.cc
+          triangulation/triangulation_test.cc
+  LINK ugs_triangulation ugs_match ugs_render ugs_formats nlohmann_json::nlohmann_json TBB::tbb)

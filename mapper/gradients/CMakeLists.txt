@@ -2,10 +2,12 @@
 # (ugs-loc links none of it): the rasterizer's backward pass, the per-view
 # Jacobians of the projection, and the diagonal Fisher information (of
 # explicit clouds, and of Scaffold-GS offsets and anchor features), the
-# Scaffold-GS decoder's backward pass and a dense Adam.
+# Scaffold-GS decoder's backward pass, a dense Adam, and the L1 + D-SSIM
+# training loss.
 add_library(ugs_gradients
   src/adam.cc
   src/fisher.cc
+  src/photometric_loss.cc
   src/pixel_blend.cc
   src/projection_jacobian.cc
   src/rasterizer_backward.cc

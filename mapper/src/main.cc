@@ -6,6 +6,8 @@
 #include <exception>
 #include <iostream>
 #include <string>
+#include <unistd.h>
+#include <cstdio>
 
 #include "ugs/mapper/bake.h"
 #include "ugs/mapper/export.h"
@@ -13,6 +15,7 @@
 #include "ugs/mapper/import.h"
 #include "ugs/mapper/inspect.h"
 #include "ugs/mapper/scaffold_distill.h"
+#include "ugs/training/train_command.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/commands/render_command.h"
 
@@ -146,6 +149,39 @@ int main(int argc, char** argv) {
   distill->add_option("--voxel-size", distill_options.distill.voxel_size,
                       "Anchor voxel edge (0: automatic, about n_offsets Gaussians per voxel)");
 
+  ugs::TrainCommandOptions train_options;
+  CLI::App* train = app.add_subcommand(
+      "train", "Train a Scaffold-GS map from posed photos and write it as a map file (.vdb) (docs/training.md)");
+  train->add_option("--images", train_options.images_dir, "Folder the camera file's image paths resolve against")
+      ->required();
+  train->add_option("--cameras", train_options.cameras_path, "Poses and intrinsics: transforms.json or COLMAP model")
+      ->required();
+  train->add_option("--out", train_options.output_path, "Map file to write (.vdb)")->required();
+  train->add_option("--model", train_options.model, "scaffold (default) or 3dgs");
+  train->add_option("--iterations", train_options.train.iterations,
+                    "Iterations (one photo each); the schedule is the reference's, scaled to this length");
+  train->add_option("--time-budget", train_options.train.time_budget_seconds,
+                    "Seconds for the whole command: the schedule is compressed to fit (0: off)");
+  train->add_option("--downscale", train_options.downscale, "Divide the photos' width and height by this");
+  train->add_option("--split", train_options.split_path, "JSON with \"train\" and \"test\" lists of image paths");
+  train->add_option("--test-every", train_options.test_every, "Hold out every K-th image by name order");
+  train->add_option("--init", train_options.init, "Initial points: auto, points3d, triangulate or random");
+  train->add_option("--masks", train_options.masks_dir, "Folder of masks (black = ignore), <image path>.png");
+  train->add_option("--appearance-dim", train_options.scaffold_init.config.appearance_dim,
+                    "Per-photo appearance embedding width (0: none, as the reference scripts)");
+  train->add_option("--voxel-size", train_options.scaffold_init.config.voxel_size,
+                    "Anchor voxel edge in world units (0: from the points' spacing)");
+  train->add_option("--random-points", train_options.random_points, "Points drawn for --init random");
+  train->add_option("--init-downscale", train_options.init_downscale,
+                    "Downscale of the photos the triangulation sees (0: --downscale)");
+  train->add_option("--coarse-until", train_options.train.coarse_until,
+                    "Train on half-size photos until this fraction of the run (CPU speed-up; 0: off)");
+  train->add_option("--seed", train_options.seed, "Random seed; the same seed and thread count write the same map");
+  train->add_option("--threads", train_options.threads, "Threads (0: all cores)");
+  train->add_option("--report", train_options.report_path, "Write the report (per-view PSNR/SSIM, times) as JSON");
+  bool no_progress_bar = false;
+  train->add_flag("--no-progress-bar", no_progress_bar, "Plain progress lines even on a terminal");
+
   std::string compare_a, compare_b;
   CLI::App* compare = app.add_subcommand("compare", "Print the PSNR between two images of the same size");
   compare->add_option("a", compare_a, "First image (PNG/JPEG)")->required();
@@ -191,6 +227,12 @@ int main(int argc, char** argv) {
     if (*distill) {
       std::cout << ugs::DescribeDistillCommandReport(distill_options, ugs::RunDistillCommand(distill_options))
                 << std::endl;
+      return 0;
+    }
+    if (*train) {
+      train_options.progress_bar = !no_progress_bar && isatty(fileno(stderr));
+      const ugs::TrainCommandReport report = ugs::RunTrainCommand(train_options, std::cerr);
+      std::cout << ugs::DescribeTrainReport(report) << std::flush;
       return 0;
     }
     if (*compare) {

@@ -17,6 +17,7 @@
 #include "ugs/gradients/adam.h"
 #include "ugs/gradients/scaffold_backward.h"
 #include "ugs/mapper/counter_random.h"
+#include "ugs/mapper/view_sampler.h"
 #include "ugs/render/internal/scaffold_decode.h"
 #include "ugs/render/spherical_harmonics.h"
 #include "ugs/render/view_gaussians.h"
@@ -249,29 +250,6 @@ double LearningRate(double lr0, double lr1, int iteration, int iterations) {
   const double t = std::clamp(double(iteration) / std::max(iterations, 1), 0.0, 1.0);
   return std::exp((1.0 - t) * std::log(lr0) + t * std::log(lr1));
 }
-
-// The views in Scaffold-GS's order rule: refill a stack with every view when
-// empty, pop a random one (counter-based: seeded, platform-independent).
-class ViewSampler {
- public:
-  ViewSampler(std::size_t num_views, std::uint64_t seed) : num_views_(num_views), random_(CounterRandom(seed).Key({7})) {}
-  int Next() {
-    if (stack_.empty()) {
-      for (std::size_t v = 0; v < num_views_; ++v) stack_.push_back(static_cast<int>(v));
-      ++epoch_;
-    }
-    const std::size_t pick = random_.Key({epoch_}).Bits(stack_.size()) % stack_.size();
-    const int view = stack_[pick];
-    stack_.erase(stack_.begin() + static_cast<std::ptrdiff_t>(pick));
-    return view;
-  }
-
- private:
-  std::size_t num_views_;
-  CounterRandom random_;
-  std::vector<int> stack_;
-  int64_t epoch_ = 0;
-};
 
 void CameraCentre(const Rigid3d& cam_from_world, float centre[3]) {
   const Eigen::Vector3d c = CameraCentreInWorld(cam_from_world);

@@ -9,6 +9,7 @@
 
 #include "scaffold_distill_internal.h"
 #include "ugs/mapper/counter_random.h"
+#include "ugs/mapper/scaffold_model_init.h"
 
 namespace ugs::distill_internal {
 namespace {
@@ -168,24 +169,6 @@ void PlaceAnchor(const GaussianCloud& target, const uint32_t* members, std::size
   }
 }
 
-void RandomLayer(const CounterRandom& random, int in, int out, LinearLayer* layer) {
-  // PyTorch's nn.Linear default: kaiming_uniform(a = sqrt 5) and the bias
-  // bound, both U(+-1 / sqrt(in)).
-  const double bound = 1.0 / std::sqrt(double(in));
-  layer->in = in;
-  layer->out = out;
-  layer->weight.resize(std::size_t(in) * out);
-  layer->bias.resize(out);
-  const CounterRandom w = random.Key({0}), b = random.Key({1});
-  for (std::size_t e = 0; e < layer->weight.size(); ++e) layer->weight[e] = float(w.Uniform(e, -bound, bound));
-  for (std::size_t e = 0; e < layer->bias.size(); ++e) layer->bias[e] = float(b.Uniform(e, -bound, bound));
-}
-
-void RandomMlp(const CounterRandom& random, int in, int hidden, int out, TwoLayerMlp* mlp) {
-  RandomLayer(random.Key({0}), in, hidden, &mlp->hidden);
-  RandomLayer(random.Key({2}), hidden, out, &mlp->output);
-}
-
 }  // namespace
 
 float DecodedMean(float anchor, float offset, float log_scale) { return anchor + offset * std::exp(log_scale); }
@@ -238,30 +221,10 @@ ScaffoldGsModel InitialModel(const AnchorLayout& layout, const ScaffoldGsConfig&
   ScaffoldGsModel model;
   model.config = config;
   model.config.voxel_size = layout.voxel_size;
-  const std::size_t n = layout.num_anchors(), f = config.feat_dim;
   model.anchors = layout.anchors;
   model.offsets = layout.offsets;
   model.scalings = layout.scalings;
-  model.rotations.assign(4 * n, 0.0f);
-  for (std::size_t a = 0; a < n; ++a) model.rotations[4 * a] = 1.0f;
-  model.opacity_logits.assign(n, -2.1972246f);  // logit(0.1), Scaffold-GS's (unused in decoding)
-  const CounterRandom random = CounterRandom(seed).Key({0x5caff01d});
-  const CounterRandom features = random.Key({1});
-  model.features.resize(n * f);
-  for (std::size_t e = 0; e < model.features.size(); ++e)
-    model.features[e] = static_cast<float>(feature_sigma * features.Normal(e));
-  const int fd = config.feat_dim, k = config.n_offsets;
-  RandomMlp(random.Key({2}), config.opacity_input_dim(), fd, k, &model.opacity_mlp);
-  RandomMlp(random.Key({3}), config.cov_input_dim(), fd, 7 * k, &model.cov_mlp);
-  RandomMlp(random.Key({4}), config.color_input_dim(), fd, 3 * k, &model.color_mlp);
-  if (config.use_feat_bank) RandomMlp(random.Key({5}), 4, fd, 3, &model.feature_bank_mlp);
-  if (config.appearance_dim > 0) {
-    model.num_appearance_embeddings = num_views;
-    model.appearance_embedding.resize(std::size_t(num_views) * config.appearance_dim);
-    const CounterRandom rows = random.Key({6});
-    for (std::size_t e = 0; e < model.appearance_embedding.size(); ++e)
-      model.appearance_embedding[e] = static_cast<float>(rows.Normal(e));  // nn.Embedding's N(0, 1)
-  }
+  InitialiseScaffoldParameters(num_views, seed, feature_sigma, &model);
   return model;
 }
 

@@ -420,6 +420,73 @@ TEST(RasterizerBackward, EmptyGradientsMeanZero) {
   EXPECT_TRUE(none.cam_from_world.isZero());
 }
 
+// The training step's fused pair: the replayed render is the forward's
+// image (same decisions; colour sums within float rounding), and the backward
+// of that render is exactly Backward's, 2D mean gradients and flags included.
+TEST(RasterizerBackward, RenderForBackwardMatchesRenderAndBackward) {
+  RandomSceneOptions scene_options;
+  scene_options.num_gaussians = 3000;
+  const GaussianCloud cloud = RandomScene(scene_options);
+  const PinholeCamera camera = TestCamera(200, 150);
+  const RandomLoss loss(camera, 5);
+  RenderOptions options;
+  options.background[1] = 0.25f;
+  const RenderResult forward = Render(cloud, camera, TestPose(), options);
+  BackwardRenderer renderer;
+  std::vector<float> rgb;
+  renderer.RenderForBackward(cloud, camera, TestPose(), options, &rgb);
+  ASSERT_EQ(rgb.size(), forward.rgb.size());
+  float worst = 0;
+  for (std::size_t e = 0; e < rgb.size(); ++e) worst = std::max(worst, std::abs(rgb[e] - forward.rgb[e]));
+  EXPECT_LT(worst, 1e-5f);
+  RenderBackwardResult fused;
+  renderer.BackwardOfLastRender(loss.Gradients(), &fused);
+  const RenderBackwardResult plain = RenderBackward(cloud, camera, TestPose(), options, loss.Gradients());
+  EXPECT_EQ(fused.gaussians.means, plain.gaussians.means);
+  EXPECT_EQ(fused.gaussians.log_scales, plain.gaussians.log_scales);
+  EXPECT_EQ(fused.gaussians.opacity_logits, plain.gaussians.opacity_logits);
+  EXPECT_EQ(fused.gaussians.sh, plain.gaussians.sh);
+  EXPECT_EQ(fused.means2d, plain.means2d);
+  EXPECT_EQ(fused.rendered, plain.rendered);
+  EXPECT_EQ(fused.cam_from_world, plain.cam_from_world);
+  // Each render serves one backward.
+  EXPECT_THROW(renderer.BackwardOfLastRender(loss.Gradients(), &fused), std::invalid_argument);
+}
+
+// The 2D mean gradient is d L / d (u, v): shifting every Gaussian's projected
+// mean by a pixel step equals moving the camera's principal point.
+TEST(RasterizerBackward, Means2dIsTheGradientOfTheProjectedMean) {
+  RandomSceneOptions scene_options;
+  scene_options.num_gaussians = 400;
+  const GaussianCloud cloud = RandomScene(scene_options);
+  PinholeCamera camera = TestCamera(160, 120);
+  const RandomLoss loss(camera, 9);
+  const RenderBackwardResult result = RenderBackward(cloud, camera, TestPose(), {}, loss.Gradients());
+  double du = 0, dv = 0;
+  std::size_t rendered = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    du += result.means2d[2 * i];
+    dv += result.means2d[2 * i + 1];
+    rendered += result.rendered[i];
+    if (!result.rendered[i]) EXPECT_EQ(result.means2d[2 * i], 0.f);
+  }
+  EXPECT_GT(rendered, 100u);
+  // u = fx x / z + cx: d L / d cx = sum_i d L / d u_i (footprints move with the mean).
+  const auto loss_at = [&](double cx, double cy) {
+    PinholeCamera c = camera;
+    c.cx = cx;
+    c.cy = cy;
+    double sum = 0;
+    for (double v : loss.Sample(Render(cloud, c, TestPose(), {}), {}, 0).values) sum += v;
+    return sum;
+  };
+  const double h = 0.05;
+  const double fd_u = (loss_at(camera.cx + h, camera.cy) - loss_at(camera.cx - h, camera.cy)) / (2 * h);
+  const double fd_v = (loss_at(camera.cx, camera.cy + h) - loss_at(camera.cx, camera.cy - h)) / (2 * h);
+  EXPECT_NEAR(du, fd_u, 0.05 * std::abs(fd_u) + 1e-3);
+  EXPECT_NEAR(dv, fd_v, 0.05 * std::abs(fd_v) + 1e-3);
+}
+
 TEST(RasterizerBackward, RejectsInvalidInput) {
   const GaussianCloud cloud = RandomScene({});
   const PinholeCamera camera = TestCamera();

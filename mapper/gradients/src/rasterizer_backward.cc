@@ -101,8 +101,10 @@ TileBounds BoundsOf(const TileJob& job, int t) {
 // Replays the forward's blending of one tile (rasterizer.cc BlendRow: the
 // same operations, so the same 1/255 and 1e-4 decisions) and records, per
 // pixel, the final transmittance, the sums and where blending ended.
+// colour, when not null, receives the composited colour (3 x kTilePixels,
+// channel-major, without the background), as the forward sums it.
 template <int kNumInputs>
-void ReplayForward(const TileJob& job, const TileBounds& b, TileState<kNumInputs>& s) {
+void ReplayForward(const TileJob& job, const TileBounds& b, TileState<kNumInputs>& s, float* colour = nullptr) {
   alignas(64) float active[kTilePixels];
   std::fill(std::begin(s.transmittance), std::end(s.transmittance), 1.0f);
   std::fill(std::begin(s.weight_sum), std::end(s.weight_sum), 0.0f);
@@ -137,6 +139,9 @@ void ReplayForward(const TileJob& job, const TileBounds& b, TileState<kNumInputs
       const Float16 w = blend ? alpha * t : zero;
       Store(s.weight_sum + lane0, Load(s.weight_sum + lane0) + w);
       Store(s.depth_sum + lane0, Load(s.depth_sum + lane0) + w * g.depth);
+      if (colour)
+        for (int c = 0; c < 3; ++c)
+          Store(colour + c * kTilePixels + lane0, Load(colour + c * kTilePixels + lane0) + w * g.rgb[c]);
       Store(s.transmittance + lane0, blend ? next_t : t);
       Store(active + lane0, stop ? zero : act);
       StoreInt(s.end + lane0, blend ? Int16{} + (position + 1) : LoadInt(s.end + lane0));
@@ -194,14 +199,32 @@ bool UndoRow(const BlendGaussian& g, int32_t position, const TileBounds& b, int 
   return true;
 }
 
+// What a replay of one tile's forward leaves for its backward sweep, kept
+// between RenderForBackward and BackwardOfLastRender.
+struct ReplayedTile {
+  float transmittance[kTilePixels];
+  float weight_sum[kTilePixels];
+  float depth_sum[kTilePixels];
+  int32_t end[kTilePixels];
+};
+
 // Sweeps one tile back to front; for every Gaussian blended into some pixel
 // of it, writes the policy's per-row sums, reduced over the tile, to the
-// Gaussian's slot for this tile.
+// Gaussian's slot for this tile. replayed: the tile's forward state when it
+// was already replayed (RenderForBackward), else null (replayed here).
 template <class Policy>
-void SweepTile(const TileJob& job, const Policy& policy, int t, float* slot_sums, uint8_t* slot_touched) {
+void SweepTile(const TileJob& job, const Policy& policy, int t, float* slot_sums, uint8_t* slot_touched,
+               const ReplayedTile* replayed) {
   const TileBounds b = BoundsOf(job, t);
   TileState<Policy::kNumInputs> s;
-  ReplayForward(job, b, s);
+  if (replayed) {
+    std::copy(std::begin(replayed->transmittance), std::end(replayed->transmittance), std::begin(s.transmittance));
+    std::copy(std::begin(replayed->weight_sum), std::end(replayed->weight_sum), std::begin(s.weight_sum));
+    std::copy(std::begin(replayed->depth_sum), std::end(replayed->depth_sum), std::begin(s.depth_sum));
+    std::copy(std::begin(replayed->end), std::end(replayed->end), std::begin(s.end));
+  } else {
+    ReplayForward(job, b, s);
+  }
   const Float16 zero{};
   std::copy(std::begin(s.transmittance), std::end(s.transmittance), std::begin(s.final_transmittance));
   for (int f = 0; f < kNumBehindFeatures; ++f) {
@@ -241,14 +264,45 @@ struct SlotSums {
 
 template <class Policy>
 void SweepAllTiles(const ViewLists& view, const RenderOptions& options, const Policy& policy, int width, int height,
-                   SlotSums* slots) {
+                   SlotSums* slots, const std::vector<ReplayedTile>* replayed = nullptr) {
   const std::size_t num_slots = view.lists.entries.size();
   // Only grows: the touched slots are all written before they are read.
   if (slots->sums.size() < num_slots * Policy::kNumSums) slots->sums.resize(num_slots * Policy::kNumSums);
   slots->touched.assign(num_slots, 0);
   const TileJob job{&view.sorted, &view.lists, &options, width, height};
   tbb::parallel_for(0, view.lists.tiles_x * view.lists.tiles_y,
-                    [&](int t) { SweepTile(job, policy, t, slots->sums.data(), slots->touched.data()); });
+                    [&](int t) {
+                      SweepTile(job, policy, t, slots->sums.data(), slots->touched.data(),
+                                replayed ? &(*replayed)[t] : nullptr);
+                    });
+}
+
+// Replays every tile's forward into *tiles and writes the rendered colour
+// (3 W H, with the background) into *rgb.
+void ReplayAllTiles(const ViewLists& view, const RenderOptions& options, int width, int height,
+                    std::vector<ReplayedTile>* tiles, std::vector<float>* rgb) {
+  const int num_tiles = view.lists.tiles_x * view.lists.tiles_y;
+  tiles->resize(num_tiles);
+  rgb->resize(3 * static_cast<std::size_t>(width) * height);
+  const TileJob job{&view.sorted, &view.lists, &options, width, height};
+  tbb::parallel_for(0, num_tiles, [&](int t) {
+    const TileBounds b = BoundsOf(job, t);
+    TileState<kNumFeatures> s;
+    alignas(64) float colour[3 * kTilePixels] = {};
+    ReplayForward(job, b, s, colour);
+    ReplayedTile& out = (*tiles)[t];
+    std::copy(std::begin(s.transmittance), std::end(s.transmittance), std::begin(out.transmittance));
+    std::copy(std::begin(s.weight_sum), std::end(s.weight_sum), std::begin(out.weight_sum));
+    std::copy(std::begin(s.depth_sum), std::end(s.depth_sum), std::begin(out.depth_sum));
+    std::copy(std::begin(s.end), std::end(s.end), std::begin(out.end));
+    for (int y = b.y0; y < b.y1; ++y)
+      for (int x = b.x0; x < b.x1; ++x) {
+        const int lane = (y - b.y0) * kTileSize + (x - b.x0);
+        const std::size_t p = static_cast<std::size_t>(y) * width + x;
+        for (int c = 0; c < 3; ++c)
+          (*rgb)[3 * p + c] = colour[c * kTilePixels + lane] + s.transmittance[lane] * options.background[c];
+      }
+  });
 }
 
 // Sums sorted Gaussian s's touched slots in tile order; false when it was blended nowhere.
@@ -394,9 +448,18 @@ struct BackwardRenderer::Workspace {
   ViewLists view;
   SlotSums slots;
   std::vector<Eigen::Matrix<double, kPoseDimension, 1>> pose_parts;
+  // RenderForBackward's view, kept for BackwardOfLastRender.
+  std::vector<ReplayedTile> replayed;
+  const GaussianCloud* rendered_cloud = nullptr;
+  RenderOptions rendered_options;
+  int rendered_width = 0, rendered_height = 0;
 
   void Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
                 const RenderOptions& options, const RenderOutputGradients& gradients, RenderBackwardResult* result);
+  // The sweep and the per-Gaussian chain over the view already in `view`.
+  void SweepAndChain(const GaussianCloud& cloud, const RenderOptions& options, int width, int height,
+                     const RenderOutputGradients& gradients, const std::vector<ReplayedTile>* replayed,
+                     RenderBackwardResult* result);
   template <bool kRgb, bool kDepth>
   void Information(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
                    const RenderOptions& options, const InformationVisitor& visit);
@@ -406,7 +469,14 @@ void BackwardRenderer::Workspace::Backward(const GaussianCloud& cloud, const Pin
                                            const Rigid3d& cam_from_world, const RenderOptions& options,
                                            const RenderOutputGradients& gradients, RenderBackwardResult* result) {
   render_internal::BuildViewLists(cloud, camera, cam_from_world, options, /*with_slots=*/true, &view);
-  SweepAllTiles(view, options, GradientPolicy{&gradients, camera.width}, camera.width, camera.height, &slots);
+  SweepAndChain(cloud, options, camera.width, camera.height, gradients, nullptr, result);
+}
+
+void BackwardRenderer::Workspace::SweepAndChain(const GaussianCloud& cloud, const RenderOptions& options, int width,
+                                                int height, const RenderOutputGradients& gradients,
+                                                const std::vector<ReplayedTile>* replayed,
+                                                RenderBackwardResult* result) {
+  SweepAllTiles(view, options, GradientPolicy{&gradients, width}, width, height, &slots, replayed);
 
   const std::size_t n = cloud.size();
   const int k = cloud.num_sh_coefficients();
@@ -416,6 +486,8 @@ void BackwardRenderer::Workspace::Backward(const GaussianCloud& cloud, const Pin
   out.rotations.assign(4 * n, 0.0f);
   out.opacity_logits.assign(n, 0.0f);
   out.sh.assign(3 * static_cast<std::size_t>(k) * n, 0.0f);
+  result->means2d.assign(2 * n, 0.0f);
+  result->rendered.assign(n, 0);
 
   const std::size_t num_sorted = view.sorted.gaussians.size();
   pose_parts.assign(num_sorted, Eigen::Matrix<double, kPoseDimension, 1>::Zero());
@@ -423,8 +495,11 @@ void BackwardRenderer::Workspace::Backward(const GaussianCloud& cloud, const Pin
     ViewJacobian jac;
     for (std::size_t s = range.begin(); s != range.end(); ++s) {
       Eigen::Matrix<double, kNumViewQuantities, 1> d_view;
-      if (!ReduceSlots<kNumViewQuantities>(view.lists, s, slots, d_view.data())) continue;
       const std::size_t i = view.sorted.source_index[s];
+      result->rendered[i] = 1;
+      if (!ReduceSlots<kNumViewQuantities>(view.lists, s, slots, d_view.data())) continue;
+      result->means2d[2 * i] = static_cast<float>(d_view[kViewMeanX]);
+      result->means2d[2 * i + 1] = static_cast<float>(d_view[kViewMeanY]);
       ComputeViewJacobian(cloud, i, view.camera, options, /*with_pose=*/true, &jac);
       const Eigen::Matrix<double, kNumBaseParameters, 1> d_base = jac.base.transpose().lazyProduct(d_view);
       for (int c = 0; c < 3; ++c) {
@@ -478,6 +553,38 @@ void BackwardRenderer::Backward(const GaussianCloud& cloud, const PinholeCamera&
   CheckGradientSize(output_gradients.depth, pixels, "depth");
   InArena(options.num_threads,
           [&] { workspace_->Backward(cloud, camera, cam_from_world, options, output_gradients, result); });
+}
+
+void BackwardRenderer::RenderForBackward(const GaussianCloud& cloud, const PinholeCamera& camera,
+                                         const Rigid3d& cam_from_world, const RenderOptions& options,
+                                         std::vector<float>* rgb) {
+  render_internal::CheckRenderInputs(cloud, camera, options);
+  Workspace& w = *workspace_;
+  w.rendered_cloud = nullptr;
+  InArena(options.num_threads, [&] {
+    render_internal::BuildViewLists(cloud, camera, cam_from_world, options, /*with_slots=*/true, &w.view);
+    ReplayAllTiles(w.view, options, camera.width, camera.height, &w.replayed, rgb);
+  });
+  w.rendered_cloud = &cloud;
+  w.rendered_options = options;
+  w.rendered_width = camera.width;
+  w.rendered_height = camera.height;
+}
+
+void BackwardRenderer::BackwardOfLastRender(const RenderOutputGradients& output_gradients,
+                                            RenderBackwardResult* result) {
+  Workspace& w = *workspace_;
+  if (!w.rendered_cloud)
+    throw std::invalid_argument("BackwardOfLastRender: no RenderForBackward since the last backward pass");
+  const std::size_t pixels = static_cast<std::size_t>(w.rendered_width) * w.rendered_height;
+  CheckGradientSize(output_gradients.rgb, 3 * pixels, "rgb");
+  CheckGradientSize(output_gradients.alpha, pixels, "alpha");
+  CheckGradientSize(output_gradients.depth, pixels, "depth");
+  InArena(w.rendered_options.num_threads, [&] {
+    w.SweepAndChain(*w.rendered_cloud, w.rendered_options, w.rendered_width, w.rendered_height, output_gradients,
+                    &w.replayed, result);
+  });
+  w.rendered_cloud = nullptr;
 }
 
 void BackwardRenderer::VisitInformation(const GaussianCloud& cloud, const PinholeCamera& camera,

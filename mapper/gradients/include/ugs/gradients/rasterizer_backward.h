@@ -47,6 +47,13 @@ struct GaussianGradients {
 
 struct RenderBackwardResult {
   GaussianGradients gaussians;
+  // dL / d the projected 2D mean (u, v) in pixels, 2N, for densification
+  // statistics (INRIA's viewspace-point gradient is this times (W/2, H/2),
+  // its NDC units); 0 for Gaussians not rendered.
+  std::vector<float> means2d;
+  // 1 for Gaussians that were projected into the image and blended on some
+  // tile (INRIA's radii > 0), else 0; N values.
+  std::vector<uint8_t> rendered;
   // dL / d delta for cam_from_world <- Exp(delta) * cam_from_world,
   // delta = (omega, v) in the camera frame (projection_jacobian.h).
   Eigen::Matrix<double, kPoseDimension, 1> cam_from_world = Eigen::Matrix<double, kPoseDimension, 1>::Zero();
@@ -94,6 +101,18 @@ class BackwardRenderer {
   void Backward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
                 const RenderOptions& options, const RenderOutputGradients& output_gradients,
                 RenderBackwardResult* result);
+
+  // The forward and backward of one training step without a second
+  // projection and replay: RenderForBackward renders rgb (3 W H, as Render
+  // composites it, by the backward's replay of the blending: the same
+  // decisions, colour sums within float rounding of Render's) and keeps the
+  // view; BackwardOfLastRender then gives exactly what Backward would for
+  // that render. cloud must stay alive and unchanged in between; each render
+  // serves one backward. Throws like Render and Backward, and when
+  // BackwardOfLastRender has no render to go with.
+  void RenderForBackward(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& cam_from_world,
+                         const RenderOptions& options, std::vector<float>* rgb);
+  void BackwardOfLastRender(const RenderOutputGradients& output_gradients, RenderBackwardResult* result);
 
   // The per-view information of every blended Gaussian, to visit (above).
   // Throws like Render; the options' background enters the colour channels.

@@ -1,0 +1,193 @@
+// Photos for training (training_photos.h).
+#include "ugs/training/training_photos.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <stdexcept>
+
+#include "ugs/formats/error.h"
+
+namespace ugs {
+namespace fs = std::filesystem;
+namespace {
+
+const PosedImage& FindImage(const CameraSet& cameras, const std::string& name) {
+  for (const PosedImage& image : cameras.images)
+    if (image.name == name) return image;
+  throw std::invalid_argument("training photos: " + name + " is not in the camera set");
+}
+
+std::string MaskPath(const std::string& masks_dir, const std::string& name) {
+  const fs::path dir(masks_dir), rel(name);
+  for (const fs::path& candidate : {dir / (rel.string() + ".png"), dir / fs::path(rel).replace_extension(".png"),
+                                    dir / rel.filename().replace_extension(".png"), dir / rel})
+    if (fs::is_regular_file(candidate)) return candidate.string();
+  throw FormatError((dir / fs::path(rel).replace_extension(".png")).string(), "mask",
+                    "no mask file for image " + name + " in " + masks_dir);
+}
+
+// The size after downscaling by d (at least 1 pixel).
+int Scaled(int size, double d) { return std::max(1, static_cast<int>(std::lround(size / d))); }
+
+TrainingPhoto LoadPhoto(const PosedImage& posed, const TrainingPhotoOptions& options) {
+  const std::string path =
+      options.images_dir.empty() ? posed.image_path : (fs::path(options.images_dir) / posed.name).string();
+  Image image = ReadImage(path);
+  if (image.width != posed.camera.width || image.height != posed.camera.height)
+    throw std::invalid_argument("training photos: " + path + " is " + std::to_string(image.width) + "x" +
+                                std::to_string(image.height) + " but its camera is " +
+                                std::to_string(posed.camera.width) + "x" + std::to_string(posed.camera.height));
+  if (image.channels == 1) {
+    Image rgb(image.width, image.height, 3);
+    for (std::size_t p = 0; p < image.data.size(); ++p)
+      for (int c = 0; c < 3; ++c) rgb.data[3 * p + c] = image.data[p];
+    image = std::move(rgb);
+  }
+  TrainingPhoto photo;
+  photo.name = posed.name;
+  photo.cam_from_world = posed.cam_from_world;
+  if (!posed.camera.distortion.IsZero()) image = UndistortImage(image, posed.camera);
+  PinholeCamera camera = posed.camera.WithoutDistortion();
+  const int width = Scaled(camera.width, options.downscale), height = Scaled(camera.height, options.downscale);
+  if (width != camera.width || height != camera.height) {
+    image = ResizeImage(image, width, height);
+    // c' = (c + 0.5) s - 0.5 per axis (the pixel-centre convention, camera.h).
+    const double sx = double(width) / camera.width, sy = double(height) / camera.height;
+    camera.fx *= sx;
+    camera.fy *= sy;
+    camera.cx = (camera.cx + 0.5) * sx - 0.5;
+    camera.cy = (camera.cy + 0.5) * sy - 0.5;
+    camera.width = width;
+    camera.height = height;
+  }
+  photo.camera = camera;
+  photo.rgb = std::move(image);
+  std::vector<float> mask;  // full-size weights, before downscaling
+  if (!posed.camera.distortion.IsZero()) {
+    // Where the undistorted camera sees beyond the photo there is no data:
+    // those pixels are masked, not scored as black.
+    Image ones(posed.camera.width, posed.camera.height, 1);
+    std::fill(ones.data.begin(), ones.data.end(), 1.0f);
+    mask = UndistortImage(ones, posed.camera).data;
+  }
+  if (!options.masks_dir.empty()) {
+    const std::string mask_path = MaskPath(options.masks_dir, posed.name);
+    Image user = ReadImage(mask_path);
+    if (user.width != posed.camera.width || user.height != posed.camera.height)
+      throw FormatError(mask_path, "size",
+                        std::to_string(user.width) + "x" + std::to_string(user.height) + ", but the image is " +
+                            std::to_string(posed.camera.width) + "x" + std::to_string(posed.camera.height));
+    if (!posed.camera.distortion.IsZero()) user = UndistortImage(user, posed.camera);
+    if (mask.empty()) mask.assign(std::size_t(user.width) * user.height, 1.0f);
+    for (std::size_t p = 0; p < mask.size(); ++p) {
+      float m = 0;  // a colour mask counts by its mean
+      for (int c = 0; c < user.channels; ++c) m += user.data[p * user.channels + c];
+      mask[p] *= std::clamp(m / user.channels, 0.0f, 1.0f);
+    }
+  }
+  if (!mask.empty()) {
+    Image full(posed.camera.width, posed.camera.height, 1);
+    full.data = std::move(mask);
+    if (full.width != width || full.height != height) full = ResizeImage(full, width, height);
+    // A pixel partly outside the photo (or the mask) is left out whole.
+    photo.mask.resize(full.data.size());
+    for (std::size_t p = 0; p < photo.mask.size(); ++p) photo.mask[p] = full.data[p] >= 0.999f ? 1.0f : 0.0f;
+    if (std::all_of(photo.mask.begin(), photo.mask.end(), [](float m) { return m == 1.0f; })) photo.mask.clear();
+  }
+  return photo;
+}
+
+}  // namespace
+
+std::string TrainingPhotoOptions::Validate() const {
+  if (!std::isfinite(downscale) || downscale < 1)
+    return "downscale must be >= 1 and finite, got " + std::to_string(downscale);
+  if (num_threads < 0) return "num_threads must be >= 0, got " + std::to_string(num_threads);
+  if (!images_dir.empty() && !fs::is_directory(images_dir)) return "images folder " + images_dir + " does not exist";
+  if (!masks_dir.empty() && !fs::is_directory(masks_dir)) return "masks folder " + masks_dir + " does not exist";
+  return "";
+}
+
+std::vector<TrainingPhoto> LoadTrainingPhotos(const CameraSet& cameras, const std::vector<std::string>& names,
+                                              const TrainingPhotoOptions& options) {
+  if (std::string error = options.Validate(); !error.empty())
+    throw std::invalid_argument("TrainingPhotoOptions: " + error);
+  std::vector<const PosedImage*> posed;
+  for (const std::string& name : names) posed.push_back(&FindImage(cameras, name));
+  std::vector<TrainingPhoto> photos(names.size());
+  std::vector<std::exception_ptr> errors(names.size());
+  const auto load = [&] {
+    tbb::parallel_for(std::size_t{0}, names.size(), [&](std::size_t i) {
+      try {
+        photos[i] = LoadPhoto(*posed[i], options);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    });
+  };
+  if (options.num_threads > 0) {
+    tbb::task_arena arena(options.num_threads);
+    arena.execute(load);
+  } else {
+    load();
+  }
+  for (const std::exception_ptr& error : errors)  // the first in name order, whichever thread failed first
+    if (error) std::rethrow_exception(error);
+  return photos;
+}
+
+TrainTestSplit ReadSplitJson(const std::string& path, const CameraSet& cameras) {
+  std::ifstream in(path);
+  if (!in) throw FormatError(path, "file", "cannot open");
+  nlohmann::json json;
+  try {
+    json = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(path, "json", e.what());
+  }
+  if (!json.is_object()) throw FormatError(path, "json", "expected an object with \"train\" and \"test\" lists");
+  std::set<std::string> known;
+  for (const PosedImage& image : cameras.images) known.insert(image.name);
+  TrainTestSplit split;
+  std::map<std::string, std::string> seen;  // path -> list
+  for (const char* list : {"train", "test"}) {
+    if (!json.contains(list) || !json[list].is_array())
+      throw FormatError(path, list, "missing, or not a list of image paths");
+    std::vector<std::string>& out = std::string(list) == "train" ? split.train : split.test;
+    for (std::size_t i = 0; i < json[list].size(); ++i) {
+      const auto& entry = json[list][i];
+      const std::string field = std::string(list) + "[" + std::to_string(i) + "]";
+      if (!entry.is_string()) throw FormatError(path, field, "not a string: " + entry.dump());
+      const std::string name = entry.get<std::string>();
+      if (!known.count(name)) throw FormatError(path, field, name + " is not an image of the camera file");
+      if (auto it = seen.find(name); it != seen.end())
+        throw FormatError(path, field, name + " is already listed in \"" + it->second + "\"");
+      seen[name] = list;
+      out.push_back(name);
+    }
+  }
+  if (split.train.empty()) throw FormatError(path, "train", "no training images");
+  return split;
+}
+
+TrainTestSplit SplitEveryKth(const CameraSet& cameras, int k) {
+  if (k < 0 || k == 1) throw std::invalid_argument("--test-every must be 0 (no held-out images) or >= 2, got " +
+                                                   std::to_string(k));
+  std::vector<std::string> names;
+  for (const PosedImage& image : cameras.images) names.push_back(image.name);
+  std::sort(names.begin(), names.end());
+  TrainTestSplit split;
+  for (std::size_t i = 0; i < names.size(); ++i)
+    ((k > 0 && (i + 1) % std::size_t(k) == 0) ? split.test : split.train).push_back(names[i]);
+  return split;
+}
+
+}  // namespace ugs
