@@ -27,7 +27,7 @@ ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffo
 ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
 ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats)
 ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)
-ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_eval)
+ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_training ugs_triangulation ugs_eval)
 ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)
 ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_mapper ugs_render ugs_formats)
 ugs_tool(ugs-bench-triangulation bench_triangulation.cc ugs_triangulation ugs_formats ${OpenCV_LIBS})

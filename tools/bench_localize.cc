@@ -34,6 +34,11 @@
 #include "ugs/gradients/scaffold_fisher.h"
 #include "ugs/mapper/bake.h"
 #include "ugs/mapper/scaffold_distill.h"
+#include "ugs/render/rasterizer.h"
+#include "ugs/training/scaffold_init.h"
+#include "ugs/training/scaffold_trainer.h"
+#include "ugs/training/view_metrics.h"
+#include "ugs/triangulation/triangulation.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/render/view_gaussians.h"
 
@@ -97,6 +102,9 @@ ugs::UncertaintyMap BakedExplicitMap(const ugs::SynthScene& scene, const std::ve
   return map;
 }
 
+void BakeScaffold(const ugs::SynthScene& scene, const std::vector<ugs::PosedImage>& views,
+                  const ugs::BakeOptions& bake, int threads, ugs::UncertaintyMap* out);
+
 // The imperfect map distilled into Scaffold-GS at the training views, baked
 // with the Scaffold-GS Fisher (offsets and features, the bake's default).
 ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
@@ -118,7 +126,17 @@ ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::Sy
               "imperfect map at the query views: %.1f dB (min %.1f)\n",
               model.num_anchors(), model.config.n_offsets, report.mean_members, report.iterations, Seconds(t0),
               query_psnr.psnr_mean, query_psnr.psnr_min);
-  t0 = Clock::now();
+  BakeScaffold(scene, views, bake, threads, &map);
+  return map;
+}
+
+// Bakes a Scaffold-GS map with the Scaffold-GS Fisher (offsets and features,
+// the bake's default) and prints the region contrast.
+void BakeScaffold(const ugs::SynthScene& scene, const std::vector<ugs::PosedImage>& views,
+                  const ugs::BakeOptions& bake, int threads, ugs::UncertaintyMap* out) {
+  ugs::UncertaintyMap& map = *out;
+  const ugs::ScaffoldGsModel& model = std::get<ugs::ScaffoldGsModel>(map.model);
+  const auto t0 = Clock::now();
   ugs::ScaffoldFisherOptions fisher_options;
   fisher_options.output = ugs::ParseFisherOutput(bake.output);
   fisher_options.render.num_threads = threads;
@@ -132,6 +150,59 @@ ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::Sy
   for (std::size_t e = 0; e < seen.size(); ++e)
     seen[e] = fisher.offsets[3 * e] > 0 || fisher.offsets[3 * e + 1] > 0 || fisher.offsets[3 * e + 2] > 0;
   PrintRegionContrast(map, scene.poorly_seen, seen);
+}
+
+// The clean map rendered at the views, as training photos.
+std::vector<ugs::TrainingPhoto> Photos(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
+                                       const std::vector<ugs::PosedImage>& views) {
+  std::vector<ugs::TrainingPhoto> photos;
+  ugs::Renderer renderer;
+  ugs::RenderResult result;
+  for (const ugs::PosedImage& view : views) {
+    renderer.Render(scene.clean, view.camera, view.cam_from_world, ugs::SynthRenderOptions(scene_options), {},
+                    &result);
+    ugs::TrainingPhoto photo;
+    photo.name = view.name;
+    photo.camera = view.camera;
+    photo.cam_from_world = view.cam_from_world;
+    photo.rgb = ugs::Image(view.camera.width, view.camera.height, 3);
+    for (std::size_t e = 0; e < result.rgb.size(); ++e) photo.rgb.data[e] = std::clamp(result.rgb[e], 0.0f, 1.0f);
+    photos.push_back(std::move(photo));
+  }
+  return photos;
+}
+
+// A Scaffold-GS map trained as `ugs-map train` trains one, from the scene's
+// training photos (renders of its clean map), initial points triangulated
+// from them; then baked as the distilled one.
+ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
+                                       const std::vector<ugs::PosedImage>& views, const ugs::BakeOptions& bake,
+                                       int threads, int iterations) {
+  auto t0 = Clock::now();
+  const std::vector<ugs::TrainingPhoto> photos = Photos(scene, scene_options, scene.training_views.images);
+  std::vector<ugs::TriangulationView> triangulation_views;
+  for (const ugs::TrainingPhoto& p : photos)
+    triangulation_views.push_back({&p.rgb, nullptr, p.camera, p.cam_from_world});
+  ugs::TriangulationOptions triangulation;
+  triangulation.num_threads = threads;
+  const ugs::TriangulatedPoints points = ugs::TriangulatePoints(triangulation_views, triangulation);
+  ugs::ScaffoldInitOptions init;
+  init.config.voxel_size = 0;
+  ugs::ScaffoldInitSummary init_summary;
+  ugs::UncertaintyMap map;
+  map.model = ugs::InitialScaffoldModel(points.points_in_world, init, static_cast<int>(photos.size()), &init_summary);
+  ugs::ScaffoldTrainOptions train;
+  train.iterations = iterations;
+  train.num_threads = threads;
+  ugs::TrainSummary summary;
+  ugs::TrainScaffold(photos, train, &std::get<ugs::ScaffoldGsModel>(map.model), &summary);
+  const ugs::ViewMetrics held_out =
+      ugs::EvaluateViews(map.model, Photos(scene, scene_options, scene.query_views.images), train.near_plane);
+  std::printf("train: %zu triangulated points -> %zu anchors (voxel %.3f m), %d iterations -> %zu anchors, %.1f s; "
+              "query photos: %.1f dB, SSIM %.3f\n",
+              points.points_in_world.size(), init_summary.num_anchors, init_summary.voxel_size, summary.iterations,
+              summary.final_elements, Seconds(t0), held_out.mean_psnr, held_out.mean_ssim);
+  BakeScaffold(scene, views, bake, threads, &map);
   return map;
 }
 
@@ -170,9 +241,13 @@ int main(int argc, char** argv) {
   app.add_flag("--verbose", verbose, "Also each configuration's eval table (worst queries, failure reasons)");
   app.add_option("--threads", threads, "Threads (0: all cores)");
   app.add_option("--seed", seed, "Seed of the scene, the draws and the localizer")->capture_default_str();
-  app.add_option("--model", model, "The map: gaussians (the imperfect map) or scaffold (it distilled into Scaffold-GS)")
-      ->check(CLI::IsMember({"gaussians", "scaffold"}))
+  int train_iterations = 3000;
+  app.add_option("--model", model,
+                 "The map: gaussians (the imperfect map), scaffold (it distilled into Scaffold-GS) or trained (a "
+                 "Scaffold-GS map trained from the training photos, as ugs-map train does)")
+      ->check(CLI::IsMember({"gaussians", "scaffold", "trained"}))
       ->capture_default_str();
+  app.add_option("--train-iterations", train_iterations, "Iterations of --model trained")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   ugs::SynthSceneOptions scene_options = small ? ugs::SynthSceneOptions::Small() : ugs::SynthSceneOptions();
@@ -188,9 +263,12 @@ int main(int argc, char** argv) {
   t0 = Clock::now();
   const ugs::BakeOptions bake;
   const std::vector<ugs::PosedImage> views = ugs::FisherViews(scene.training_views.images, bake.width);
-  const bool scaffold = model == "scaffold";
-  ugs::UncertaintyMap map = scaffold ? BakedScaffoldMap(scene, scene_options, views, bake, threads)
-                                     : BakedExplicitMap(scene, views, bake, threads);
+  const bool scaffold = model != "gaussians";
+  ugs::UncertaintyMap map =
+      model == "trained"
+          ? TrainedScaffoldMap(scene, scene_options, views, bake, threads, train_iterations)
+          : (scaffold ? BakedScaffoldMap(scene, scene_options, views, bake, threads)
+                      : BakedExplicitMap(scene, views, bake, threads));
   if (uniform_uncertainty) map.uncertainty.clear();
   if (!scaffold)
     std::printf("bake: %zu views at %d px (output %s), %.1f s%s\n", views.size(), bake.width, bake.output.c_str(),

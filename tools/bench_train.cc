@@ -100,6 +100,7 @@ int main(int argc, char** argv) {
   app.add_option("--every", every, "Seconds of training between held-out scores");
   app.add_option("--threads", options.threads, "Threads (0: all cores)");
   app.add_option("--seed", options.seed, "Seed");
+  app.add_option("--model", options.model, "scaffold or 3dgs");
   app.add_option("--voxel-size", options.scaffold_init.config.voxel_size, "Anchor voxel (0: automatic)");
   app.add_option("--target", target, "The target line of the plot, dB");
   std::string existing;
@@ -113,7 +114,7 @@ int main(int argc, char** argv) {
   options.images_dir = data;
   options.cameras_path = data + "/transforms.json";
   options.split_path = data + "/split.json";
-  options.output_path = out_dir + "/fox.vdb";
+  options.output_path = out_dir + "/fox-" + options.model + ".vdb";
   options.report_path = out_dir + "/train.json";
   options.progress_bar = false;
 
@@ -139,14 +140,14 @@ int main(int argc, char** argv) {
   std::vector<CurvePoint> curve;
   double scoring_seconds = 0;
   std::printf("%8s %10s %8s %10s %8s\n", "wall_s", "iteration", "anchors", "psnr_dB", "ssim");
-  const auto snapshot = [&](const ugs::ScaffoldGsModel& model, const ugs::TrainProgress& p) {
-    const ugs::ViewMetrics m = ugs::EvaluateViews(ugs::SplatModel(model), test, options.train.near_plane);
+  const auto snapshot = [&](const ugs::SplatModel& model, const ugs::TrainProgress& p) {
+    const ugs::ViewMetrics m = ugs::EvaluateViews(model, test, options.train.near_plane);
     // Wall time of the command without the scoring (which pauses the schedule's clock too).
     scoring_seconds += m.seconds;
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - scoring_seconds;
-    curve.push_back({wall, p.iteration, p.num_anchors, m.mean_psnr, m.mean_ssim});
-    std::printf("%8.1f %10d %8zu %10.2f %8.4f\n", wall, p.iteration, p.num_anchors, m.mean_psnr, m.mean_ssim);
+    curve.push_back({wall, p.iteration, p.num_elements, m.mean_psnr, m.mean_ssim});
+    std::printf("%8.1f %10d %8zu %10.2f %8.4f\n", wall, p.iteration, p.num_elements, m.mean_psnr, m.mean_ssim);
     std::fflush(stdout);
   };
   const ugs::TrainCommandReport report = ugs::RunTrainCommand(options, std::cerr, snapshot, every);

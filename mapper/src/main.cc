@@ -157,7 +157,7 @@ int main(int argc, char** argv) {
   train->add_option("--cameras", train_options.cameras_path, "Poses and intrinsics: transforms.json or COLMAP model")
       ->required();
   train->add_option("--out", train_options.output_path, "Map file to write (.vdb)")->required();
-  train->add_option("--model", train_options.model, "scaffold (default) or 3dgs");
+  train->add_option("--model", train_options.model, "scaffold (default) or 3dgs (the INRIA recipe)");
   train->add_option("--iterations", train_options.train.iterations,
                     "Iterations (one photo each); the schedule is the reference's, scaled to this length");
   train->add_option("--time-budget", train_options.train.time_budget_seconds,
@@ -178,6 +178,11 @@ int main(int argc, char** argv) {
                     "Train on half-size photos until this fraction of the run (CPU speed-up; 0: off)");
   train->add_option("--seed", train_options.seed, "Random seed; the same seed and thread count write the same map");
   train->add_option("--threads", train_options.threads, "Threads (0: all cores)");
+  train->add_option("--densify-until", train_options.gaussians.densify_until,
+                    "3dgs: densify until this reference iteration of 30000 (0: never; default 15000)");
+  train->add_option("--checkpoint-every", train_options.checkpoint_every,
+                    "Every N iterations write <out>.ckpt.vdb and <out>.ckpt.state (0: never)");
+  train->add_option("--resume", train_options.resume_path, "Continue the run of this .ckpt.state file");
   train->add_option("--report", train_options.report_path, "Write the report (per-view PSNR/SSIM, times) as JSON");
   bool no_progress_bar = false;
   train->add_flag("--no-progress-bar", no_progress_bar, "Plain progress lines even on a terminal");

@@ -3,10 +3,13 @@
 # and pruning, and the image metrics of a trained map.
 add_library(ugs_training
   src/anchor_adjust.cc
+  src/gaussian_trainer.cc
   src/point_knn.cc
   src/scaffold_init.cc
   src/scaffold_trainer.cc
   src/train_command.cc
+  src/train_state.cc
+  src/training_common.cc
   src/train_progress.cc
   src/training_photos.cc
   src/view_metrics.cc)

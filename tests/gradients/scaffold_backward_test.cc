@@ -716,5 +716,23 @@ TEST(Adam, ResizeAndKeepRowsKeepTheStepCount) {
   EXPECT_THROW(Adam(1, bad), std::invalid_argument);
 }
 
+// A rate per column equals separate Adams per column (3DGS's SH DC and rest groups).
+TEST(Adam, PerColumnRatesEqualSeparateGroups) {
+  const std::vector<double> rates = {0.1, 0.1, 0.004};
+  Adam shared(6);
+  std::vector<float> params = {1, 2, 3, 4, 5, 6};
+  Adam first(4), second(2);
+  std::vector<float> a = {1, 2, 4, 5}, b = {3, 6};
+  for (int t = 0; t < 3; ++t) {
+    const std::vector<float> g = {0.5f * t - 0.2f, 1.0f, -2.0f, 0.3f, 0.0f, 0.7f * t};
+    shared.StepPerColumn(params, g, rates);
+    first.Step(a, std::vector<float>{g[0], g[1], g[3], g[4]}, 0.1);
+    second.Step(b, std::vector<float>{g[2], g[5]}, 0.004);
+  }
+  EXPECT_EQ(params, (std::vector<float>{a[0], a[1], b[0], a[2], a[3], b[1]}));
+  EXPECT_THROW(shared.StepPerColumn(params, std::vector<float>(6, 0.0f), std::vector<double>(4, 0.1)),
+               std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ugs

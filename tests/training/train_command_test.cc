@@ -102,6 +102,19 @@ TEST_F(TrainCommandTest, TrainsWritesTheMapAndTheReport) {
     EXPECT_TRUE(report["seconds"].contains(phase)) << phase;
 }
 
+TEST_F(TrainCommandTest, TrainsA3dgsMap) {
+  const CommandRun run = Train("--model 3dgs --test-every 5 --iterations 120 --out '" + Path("gs.vdb") + "' --report '" +
+                               Path("gs.json") + "'");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const UncertaintyMap map = ReadMapFile(Path("gs.vdb"));
+  ASSERT_TRUE(std::holds_alternative<GaussianCloud>(map.model));
+  EXPECT_EQ(std::get<GaussianCloud>(map.model).sh_degree, 3);
+  const nlohmann::json report = nlohmann::json::parse(ReadText(Path("gs.json")));
+  EXPECT_EQ(report["model"], "3dgs");
+  EXPECT_LT(report["training"]["last_loss"].get<double>(), report["training"]["first_loss"].get<double>());
+  EXPECT_NE(run.out.find("Gaussians"), std::string::npos) << run.out;
+}
+
 TEST_F(TrainCommandTest, SameSeedWritesTheSameModel) {
   ASSERT_EQ(Train("--init random --random-points 3000 --iterations 40 --seed 5 --out '" + Path("a.vdb") + "'")
                 .exit_code, 0);
@@ -114,6 +127,27 @@ TEST_F(TrainCommandTest, SameSeedWritesTheSameModel) {
   EXPECT_EQ(a.color_mlp, b.color_mlp);
 }
 
+TEST_F(TrainCommandTest, CheckpointsAndResumes) {
+  const std::string common = "--init random --random-points 2000 --iterations 60 --seed 2 ";
+  ASSERT_EQ(Train(common + "--out '" + Path("full.vdb") + "'").exit_code, 0);
+  const CommandRun first = Train(common + "--checkpoint-every 25 --out '" + Path("part.vdb") + "'");
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  ASSERT_TRUE(fs::exists(Path("part.vdb.ckpt.state")));
+  ASSERT_TRUE(fs::exists(Path("part.vdb.ckpt.vdb")));
+  const CommandRun resumed =
+      Train(common + "--resume '" + Path("part.vdb.ckpt.state") + "' --out '" + Path("resumed.vdb") + "'");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_NE(resumed.err.find("resuming"), std::string::npos);
+  const ScaffoldGsModel full = std::get<ScaffoldGsModel>(ReadMapFile(Path("full.vdb")).model);
+  const ScaffoldGsModel again = std::get<ScaffoldGsModel>(ReadMapFile(Path("resumed.vdb")).model);
+  EXPECT_EQ(full.features, again.features);
+  EXPECT_EQ(full.offsets, again.offsets);
+  const CommandRun wrong_model = Train("--model 3dgs --iterations 60 --resume '" + Path("part.vdb.ckpt.state") +
+                                       "' --out '" + Path("never.vdb") + "'");
+  EXPECT_EQ(wrong_model.exit_code, 1);
+  EXPECT_NE(wrong_model.err.find("--model scaffold"), std::string::npos) << wrong_model.err;
+}
+
 TEST_F(TrainCommandTest, BadInputFailsWithAMessageAndWritesNothing) {
   const std::string out = "--out '" + Path("never.vdb") + "' --iterations 5";
   struct Case {
@@ -122,7 +156,6 @@ TEST_F(TrainCommandTest, BadInputFailsWithAMessageAndWritesNothing) {
   std::ofstream(Path("split_bad.json")) << R"({"train": ["images/9999.png"], "test": []})";
   for (const Case& c : std::vector<Case>{
            {"--model nerf " + out, "--model"},
-           {"--model 3dgs " + out, "3dgs"},
            {"--init magic " + out, "--init"},
            {"--init points3d " + out, "points3D"},
            {"--test-every 1 " + out, "--test-every"},
@@ -130,6 +163,8 @@ TEST_F(TrainCommandTest, BadInputFailsWithAMessageAndWritesNothing) {
            {"--split '" + Path("split_bad.json") + "' " + out, "images/9999.png"},
            {"--split '" + Path("missing.json") + "' " + out, "missing.json"},
            {"--iterations 5 --out /nonexistent/folder/map.vdb", "/nonexistent/folder"},
+           {"--resume '" + Path("missing.state") + "' " + out, "missing.state"},
+           {"--checkpoint-every -1 " + out, "--checkpoint-every"},
        }) {
     const CommandRun run = Train(c.args);
     EXPECT_EQ(run.exit_code, 1) << c.args;

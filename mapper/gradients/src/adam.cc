@@ -19,27 +19,48 @@ Adam::Adam(std::size_t size, const AdamOptions& options)
 }
 
 void Adam::Step(std::span<float> params, std::span<const float> grads, double lr) {
+  const double rates[1] = {lr};
+  StepPerColumn(params, grads, rates);
+}
+
+void Adam::StepPerColumn(std::span<float> params, std::span<const float> grads, std::span<const double> rates) {
   if (params.size() != size() || grads.size() != size())
     throw std::invalid_argument("Adam::Step: " + std::to_string(params.size()) + " parameters and " +
                                 std::to_string(grads.size()) + " gradients for an optimizer of " +
                                 std::to_string(size()));
-  if (!std::isfinite(lr) || lr < 0.0) throw std::invalid_argument("Adam::Step: lr must be finite and >= 0");
+  if (rates.empty() || size() % rates.size() != 0)
+    throw std::invalid_argument("Adam::StepPerColumn: " + std::to_string(rates.size()) +
+                                " rates do not divide " + std::to_string(size()) + " parameters into rows");
+  for (double lr : rates)
+    if (!std::isfinite(lr) || lr < 0.0) throw std::invalid_argument("Adam::Step: lr must be finite and >= 0");
   ++step_;
   // The scalars as torch computes them (in double, on the host), then used
   // in float arithmetic as its float kernels do.
   const double t = static_cast<double>(step_);
   const float beta1 = static_cast<float>(options_.beta1), beta2 = static_cast<float>(options_.beta2);
-  const float step_size = static_cast<float>(lr / (1.0 - std::pow(options_.beta1, t)));
+  std::vector<float> step_size(rates.size());
+  for (std::size_t c = 0; c < rates.size(); ++c)
+    step_size[c] = static_cast<float>(rates[c] / (1.0 - std::pow(options_.beta1, t)));
   const float correction2_sqrt = static_cast<float>(std::sqrt(1.0 - std::pow(options_.beta2, t)));
   const float eps = static_cast<float>(options_.eps);
   float* m = first_moment_.data();
   float* v = second_moment_.data();
+  const std::size_t columns = rates.size();
   for (std::size_t i = 0; i < params.size(); ++i) {
     const float g = grads[i];
     m[i] = m[i] + (g - m[i]) * (1.0f - beta1);  // torch's lerp_(g, 1 - beta1)
     v[i] = v[i] * beta2 + g * g * (1.0f - beta2);
-    params[i] -= step_size * (m[i] / (std::sqrt(v[i]) / correction2_sqrt + eps));
+    params[i] -= step_size[columns == 1 ? 0 : i % columns] * (m[i] / (std::sqrt(v[i]) / correction2_sqrt + eps));
   }
+}
+
+void Adam::Restore(int64_t step, std::vector<float> first_moment, std::vector<float> second_moment) {
+  if (step < 0 || first_moment.size() != second_moment.size())
+    throw std::invalid_argument("Adam::Restore: step " + std::to_string(step) + ", moments of " +
+                                std::to_string(first_moment.size()) + " and " + std::to_string(second_moment.size()));
+  step_ = step;
+  first_moment_ = std::move(first_moment);
+  second_moment_ = std::move(second_moment);
 }
 
 void Adam::Resize(std::size_t new_size) {

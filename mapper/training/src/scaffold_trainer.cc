@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "anchor_adjust.h"
+#include "training_common.h"
 #include "ugs/gradients/adam.h"
 #include "ugs/gradients/photometric_loss.h"
 #include "ugs/gradients/rasterizer_backward.h"
@@ -20,19 +21,11 @@
 namespace ugs {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 using training_internal::AnchorStatistics;
-
-double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-constexpr double kReferenceIterations = 30000;
-
-// lr(p) = exp((1 - p) ln lr0 + p ln lr1), the reference's exponential schedule.
-double LearningRate(double lr0, double lr1, double p) {
-  if (lr0 == 0 && lr1 == 0) return 0;
-  p = std::clamp(p, 0.0, 1.0);
-  return std::exp((1.0 - p) * std::log(lr0) + p * std::log(lr1));
-}
+using training_internal::Clock;
+using training_internal::kReferenceIterations;
+using training_internal::LearningRate;
+using training_internal::SecondsSince;
 
 // One Adam over one of the reference's parameter groups.
 struct ParameterGroup {
@@ -87,66 +80,10 @@ double AddScaleRegularisation(const GaussianCloud& cloud, double weight, std::ve
   return sum * scale;
 }
 
-double Psnr(const std::vector<float>& a, const std::vector<float>& b) {
-  double sum = 0;
-  for (std::size_t e = 0; e < a.size(); ++e) {
-    const double d = std::clamp(double(a[e]), 0.0, 1.0) - b[e];
-    sum += d * d;
-  }
-  const double mse = sum / double(std::max<std::size_t>(a.size(), 1));
-  return mse > 0 ? -10.0 * std::log10(mse) : 100.0;
-}
-
-void CheckPhotos(const std::vector<TrainingPhoto>& photos) {
-  if (photos.empty()) throw std::invalid_argument("TrainScaffold: no training photos");
-  for (std::size_t v = 0; v < photos.size(); ++v) {
-    const TrainingPhoto& p = photos[v];
-    if (std::string error = p.camera.Validate(); !error.empty())
-      throw std::invalid_argument("TrainScaffold: photo " + p.name + ": camera: " + error);
-    if (!p.camera.distortion.IsZero())
-      throw std::invalid_argument("TrainScaffold: photo " + p.name + ": camera has distortion (undistort first)");
-    if (p.rgb.width != p.camera.width || p.rgb.height != p.camera.height || p.rgb.channels != 3)
-      throw std::invalid_argument("TrainScaffold: photo " + p.name + ": image is not 3-channel " +
-                                  std::to_string(p.camera.width) + "x" + std::to_string(p.camera.height));
-    if (!p.mask.empty() && p.mask.size() != p.rgb.data.size() / 3)
-      throw std::invalid_argument("TrainScaffold: photo " + p.name + ": mask size does not match the image");
-  }
-}
-
-// The photos downscaled by factor, cameras in the pixel-centre convention;
-// masks keep only pixels that were wholly used.
-std::vector<TrainingPhoto> CoarsePhotos(const std::vector<TrainingPhoto>& photos, int factor) {
-  std::vector<TrainingPhoto> coarse(photos.size());
-  for (std::size_t v = 0; v < photos.size(); ++v) {
-    const TrainingPhoto& p = photos[v];
-    TrainingPhoto& c = coarse[v];
-    c.name = p.name;
-    c.cam_from_world = p.cam_from_world;
-    const int w = std::max(1, p.camera.width / factor), h = std::max(1, p.camera.height / factor);
-    c.rgb = ResizeImage(p.rgb, w, h);
-    const double sx = double(w) / p.camera.width, sy = double(h) / p.camera.height;
-    c.camera = p.camera;
-    c.camera.width = w;
-    c.camera.height = h;
-    c.camera.fx *= sx;
-    c.camera.fy *= sy;
-    c.camera.cx = (p.camera.cx + 0.5) * sx - 0.5;
-    c.camera.cy = (p.camera.cy + 0.5) * sy - 0.5;
-    if (!p.mask.empty()) {
-      Image mask(p.camera.width, p.camera.height, 1);
-      mask.data = p.mask;
-      mask = ResizeImage(mask, w, h);
-      c.mask.resize(mask.data.size());
-      for (std::size_t e = 0; e < c.mask.size(); ++e) c.mask[e] = mask.data[e] >= 0.999f ? 1.0f : 0.0f;
-    }
-  }
-  return coarse;
-}
-
 class Trainer {
  public:
   Trainer(const std::vector<TrainingPhoto>& photos, const ScaffoldTrainOptions& o, ScaffoldGsModel* model,
-          ScaffoldTrainSummary* summary)
+          TrainSummary* summary)
       : photos_(photos), o_(o), model_(model), summary_(summary), sampler_(photos.size(), o.seed) {
     summary_->extent = CameraExtent(photos);
     grads_.Reset(*model_);
@@ -163,60 +100,65 @@ class Trainer {
     adjust_.update_init_factor = o.update_init_factor;
     adjust_.update_hierarchy_factor = o.update_hierarchy_factor;
     adjust_.max_log_scale = o.max_log_scale;
-    summary_->initial_anchors = model_->anchors.size() / 3;
-    if (o.coarse_until > 0) coarse_ = CoarsePhotos(photos, o.coarse_factor);
+    summary_->initial_elements = model_->anchors.size() / 3;
+    if (o.coarse_until > 0) coarse_ = training_internal::CoarsePhotos(photos, o.coarse_factor);
   }
 
-  void Run(const TrainCallbacks& callbacks) {
-    start_ = Clock::now();
-    const TrainProgressCallback& progress = callbacks.progress;
-    const int progress_every = std::max(1, callbacks.progress_every);
-    double next_snapshot = callbacks.snapshot_every_seconds;
-    const bool timed = o_.time_budget_seconds > 0;
-    planned_ = o_.iterations;
-    SetInterval(planned_);
-    double smoothed_loss = 0, smoothed_psnr = 0;
-    int it = 0;
-    for (; it < o_.iterations; ++it) {
-      const double p = timed ? Elapsed() / o_.time_budget_seconds : double(it) / o_.iterations;
-      if (timed && p >= 1.0) break;
-      if (timed && it == kCalibrationIterations) {  // the run's length, for the adjust interval
-        planned_ = std::min(o_.iterations, static_cast<int>(it / std::max(p, 1e-9)));
-        SetInterval(planned_);
-      }
-      const auto [loss, psnr] = Iterate(it, p);
-      summary_->loss_curve.push_back(static_cast<float>(loss));
-      smoothed_loss = it == 0 ? loss : 0.9 * smoothed_loss + 0.1 * loss;
-      smoothed_psnr = it == 0 ? psnr : 0.9 * smoothed_psnr + 0.1 * psnr;
-      if (progress && ((it + 1) % progress_every == 0))
-        progress(Progress(it + 1, timed, smoothed_loss, smoothed_psnr));
-      if (callbacks.snapshot && Elapsed() >= next_snapshot) {
-        const auto paused = Clock::now();
-        callbacks.snapshot(*model_, Progress(it + 1, timed, smoothed_loss, smoothed_psnr));
-        paused_seconds_ += SecondsSince(paused);
-        next_snapshot += callbacks.snapshot_every_seconds;
-      }
+  void Run(const TrainCallbacks& callbacks, const TrainState* resume) {
+    training_internal::RunClock clock(o_.iterations, o_.time_budget_seconds);
+    SetInterval(o_.iterations);
+    int first = 0;
+    if (resume) {
+      LoadState(*resume);
+      first = static_cast<int>(resume->Ints("run.iteration", 1)[0]);
+      clock.Resume(resume->Double("run.elapsed"));
     }
-    summary_->iterations = it;
-    summary_->seconds = Elapsed();
-    summary_->final_anchors = model_->anchors.size() / 3;
-    const std::vector<float>& curve = summary_->loss_curve;
-    const std::size_t tail = std::max<std::size_t>(1, curve.size() / 20);
-    if (!curve.empty()) {
-      double first = 0, last = 0;
-      for (std::size_t i = 0; i < tail; ++i) first += curve[i], last += curve[curve.size() - 1 - i];
-      summary_->first_loss = first / tail;
-      summary_->last_loss = last / tail;
-    }
-    if (progress) progress(Progress(it, timed, smoothed_loss, smoothed_psnr));
-    if (callbacks.snapshot) callbacks.snapshot(*model_, Progress(it, timed, smoothed_loss, smoothed_psnr));
+    training_internal::TrainerSteps steps;
+    steps.step = [&](int it, double p) { return Iterate(it, p); };
+    steps.planned = [&](int planned) { SetInterval(std::min(o_.iterations, planned)); };
+    steps.model = [&] { return SplatModel(*model_); };
+    steps.counts = [&] { return std::pair{model_->anchors.size() / 3, act_.kept_slots.size()}; };
+    steps.state = [&] { return SaveState(); };
+    training_internal::RunIterations(clock, callbacks, steps, summary_, first);
+    summary_->final_elements = model_->anchors.size() / 3;
   }
 
  private:
-  static constexpr int kCalibrationIterations = 30;
+  std::vector<Adam*> Adams() {
+    std::vector<Adam*> adams;
+    for (ParameterGroup& g : groups_) adams.push_back(&g.adam);
+    return adams;
+  }
 
-  // Seconds of training, without the snapshots' time.
-  double Elapsed() const { return SecondsSince(start_) - paused_seconds_; }
+  TrainState SaveState() {
+    TrainState s;
+    s.model = "scaffold";
+    std::vector<const Adam*> adams;
+    for (ParameterGroup& g : groups_) adams.push_back(&g.adam);
+    training_internal::SaveAdams(adams, &s);
+    training_internal::SaveSampler(sampler_, &s);
+    s.floats["stats.opacity_accum"] = stats_.opacity_accum;
+    s.floats["stats.offset_gradient_accum"] = stats_.offset_gradient_accum;
+    s.ints["stats.anchor_demon"] = training_internal::Widen(stats_.anchor_demon);
+    s.ints["stats.offset_denom"] = training_internal::Widen(stats_.offset_denom);
+    s.ints["run.interval"] = {interval_};
+    return s;
+  }
+
+  void LoadState(const TrainState& s) {
+    if (s.model != "scaffold")
+      throw std::invalid_argument("TrainScaffold: the training state was written by the " + s.model + " trainer");
+    training_internal::LoadAdams(s, Adams());
+    training_internal::LoadSampler(s, photos_.size(), &sampler_);
+    const long long n = static_cast<long long>(model_->anchors.size() / 3), k = model_->config.n_offsets;
+    stats_.opacity_accum = s.Floats("stats.opacity_accum", n);
+    stats_.offset_gradient_accum = s.Floats("stats.offset_gradient_accum", n * k);
+    stats_.anchor_demon = training_internal::Narrow(s.Ints("stats.anchor_demon", n), "stats.anchor_demon");
+    stats_.offset_denom = training_internal::Narrow(s.Ints("stats.offset_denom", n * k), "stats.offset_denom");
+    interval_ = static_cast<int>(s.Ints("run.interval", 1)[0]);
+    if (interval_ < 1) throw std::invalid_argument("training state: run.interval " + std::to_string(interval_));
+    adjust_.check_interval = interval_;
+  }
 
   void SetInterval(int iterations) {
     interval_ = o_.update_interval > 0
@@ -224,22 +166,6 @@ class Trainer {
                     : std::max(o_.min_update_interval,
                                static_cast<int>(std::lround(100.0 * iterations / kReferenceIterations)));
     adjust_.check_interval = interval_;
-  }
-
-  TrainProgress Progress(int done, bool timed, double loss, double psnr) const {
-    TrainProgress t;
-    t.iteration = done;
-    t.seconds = Elapsed();
-    t.progress = timed ? std::min(1.0, t.seconds / o_.time_budget_seconds) : double(done) / o_.iterations;
-    t.iterations = timed ? std::max(done, static_cast<int>(done / std::max(t.progress, 1e-9))) : o_.iterations;
-    t.loss = loss;
-    t.psnr = psnr;
-    t.num_anchors = model_->anchors.size() / 3;
-    t.num_kept = act_.kept_slots.size();
-    t.iterations_per_second = t.seconds > 0 ? done / t.seconds : 0;
-    t.eta_seconds = timed ? std::max(0.0, o_.time_budget_seconds - t.seconds)
-                          : (t.iterations_per_second > 0 ? (o_.iterations - done) / t.iterations_per_second : 0);
-    return t;
   }
 
   std::pair<double, double> Iterate(int it, double p) {
@@ -258,7 +184,7 @@ class Trainer {
     loss_options.lambda_dssim = o_.lambda_dssim;
     const PhotometricLossValue value = loss_.Evaluate(rendered_, photo.rgb.data, photo.mask, photo.camera.width,
                                                       photo.camera.height, loss_options, &d_rgb_);
-    const double psnr = Psnr(rendered_, photo.rgb.data);
+    const double psnr = training_internal::Psnr(rendered_, photo.rgb.data);
     auto t3 = Clock::now();
     RenderOutputGradients output;
     output.rgb = d_rgb_;
@@ -315,8 +241,8 @@ class Trainer {
     grads_.offsets.assign(model_->offsets.size(), 0.0f);
     grads_.features.assign(model_->features.size(), 0.0f);
     grads_.scalings.assign(model_->scalings.size(), 0.0f);
-    summary_->grown_anchors += grown;
-    summary_->pruned_anchors += pruned;
+    summary_->grown_elements += grown;
+    summary_->pruned_elements += pruned;
     ++summary_->adjusts;
   }
 
@@ -324,7 +250,7 @@ class Trainer {
   std::vector<TrainingPhoto> coarse_;  // coarse_until > 0: the photos downscaled
   const ScaffoldTrainOptions& o_;
   ScaffoldGsModel* model_;
-  ScaffoldTrainSummary* summary_;
+  TrainSummary* summary_;
   ViewSampler sampler_;
   ScaffoldGradients grads_;
   std::vector<ParameterGroup> groups_;
@@ -341,9 +267,7 @@ class Trainer {
   BackwardRenderer backward_renderer_;
   RenderBackwardResult backward_;
   ScaffoldBackward scaffold_backward_;
-  Clock::time_point start_;
-  double paused_seconds_ = 0;
-  int planned_ = 0, interval_ = 100;
+  int interval_ = 100;
 };
 
 }  // namespace
@@ -395,21 +319,22 @@ double CameraExtent(const std::vector<TrainingPhoto>& photos) {
 }
 
 void TrainScaffold(const std::vector<TrainingPhoto>& photos, const ScaffoldTrainOptions& options,
-                   ScaffoldGsModel* model, ScaffoldTrainSummary* summary, const TrainCallbacks& callbacks) {
+                   ScaffoldGsModel* model, TrainSummary* summary, const TrainCallbacks& callbacks,
+                   const TrainState* resume_from) {
   if (std::string error = options.Validate(); !error.empty())
     throw std::invalid_argument("ScaffoldTrainOptions: " + error);
-  CheckPhotos(photos);
+  training_internal::CheckPhotos(photos, "TrainScaffold");
   if (std::string error = model->Validate(); !error.empty())
     throw std::invalid_argument("TrainScaffold: the initial model: " + error);
   if (model->config.appearance_dim > 0 && model->num_appearance_embeddings != static_cast<int>(photos.size()))
     throw std::invalid_argument("TrainScaffold: the model has " + std::to_string(model->num_appearance_embeddings) +
                                 " appearance rows for " + std::to_string(photos.size()) + " photos");
-  ScaffoldTrainSummary local;
-  ScaffoldTrainSummary* out = summary ? summary : &local;
+  TrainSummary local;
+  TrainSummary* out = summary ? summary : &local;
   *out = {};
   const auto run = [&] {
     Trainer trainer(photos, options, model, out);
-    trainer.Run(callbacks);
+    trainer.Run(callbacks, resume_from);
   };
   if (options.num_threads == 0) {
     run();

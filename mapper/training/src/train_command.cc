@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <stdexcept>
+#include <variant>
 #include <unistd.h>
 
 #include "train_progress.h"
@@ -18,6 +19,8 @@
 #include "ugs/formats/map_file.h"
 #include "ugs/mapper/counter_random.h"
 #include "ugs/mapper/import.h"
+#include "ugs/training/gaussian_trainer.h"
+#include "ugs/training/train_state.h"
 
 namespace ugs {
 namespace fs = std::filesystem;
@@ -61,18 +64,23 @@ std::vector<Eigen::Vector3d> RandomPoints(const std::vector<TrainingPhoto>& phot
   return points;
 }
 
-std::vector<Eigen::Vector3d> InitialPoints(const TrainCommandOptions& o, const CameraSet& cameras,
-                                           const std::vector<TrainingPhoto>& training_photos,
-                                           const std::vector<std::string>& names, TrainCommandReport* report) {
+struct InitialCloud {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector3f> rgb;  // empty: unknown
+};
+
+InitialCloud InitialPoints(const TrainCommandOptions& o, const CameraSet& cameras,
+                           const std::vector<TrainingPhoto>& training_photos, const std::vector<std::string>& names,
+                           TrainCommandReport* report) {
   std::string init = o.init;
   if (init == "auto") init = cameras.points3D_in_world.empty() ? "triangulate" : "points3d";
   report->init_used = init;
   if (init == "points3d") {
     if (cameras.points3D_in_world.empty())
       throw std::invalid_argument("--init points3d: " + o.cameras_path + " has no points3D (a COLMAP model has)");
-    return cameras.points3D_in_world;
+    return {cameras.points3D_in_world, cameras.points3D_rgb};
   }
-  if (init == "random") return RandomPoints(training_photos, o.random_points, o.seed);
+  if (init == "random") return {RandomPoints(training_photos, o.random_points, o.seed), {}};
   std::vector<TrainingPhoto> finer;
   if (o.init_downscale > 0 && o.init_downscale != o.downscale) {
     TrainingPhotoOptions photo_options;
@@ -100,7 +108,15 @@ std::vector<Eigen::Vector3d> InitialPoints(const TrainCommandOptions& o, const C
   if (points.points_in_world.empty())
     throw std::runtime_error("--init triangulate: no points could be triangulated from the training photos "
                              "(too few covisible views or too little texture); try --init random");
-  return points.points_in_world;
+  return {std::move(points.points_in_world), std::move(points.rgb)};
+}
+
+// <x>.ckpt.state -> <x>.ckpt.vdb
+std::string CheckpointModelPath(const std::string& state_path) {
+  const std::string suffix = ".state";
+  if (state_path.size() > suffix.size() && state_path.compare(state_path.size() - suffix.size(), suffix.size(), suffix) == 0)
+    return state_path.substr(0, state_path.size() - suffix.size()) + ".vdb";
+  return state_path + ".vdb";
 }
 
 nlohmann::json MetricsJson(const ViewMetrics& m) {
@@ -116,8 +132,6 @@ std::string TrainCommandOptions::Validate() const {
   if (cameras_path.empty()) return "--cameras is required";
   if (output_path.empty()) return "--out is required";
   if (model != "scaffold" && model != "3dgs") return "--model must be scaffold or 3dgs, got " + model;
-  if (model == "3dgs")
-    return "--model 3dgs: 3DGS training is not built yet (docs/training.md); use --model scaffold";
   if (init != "auto" && init != "points3d" && init != "triangulate" && init != "random")
     return "--init must be auto, points3d, triangulate or random, got " + init;
   if (!split_path.empty() && test_every != 0) return "--split and --test-every are exclusive";
@@ -127,8 +141,12 @@ std::string TrainCommandOptions::Validate() const {
     return "--init-downscale must be 0 or >= 1, got " + std::to_string(init_downscale);
   if (random_points < 1) return "--random-points must be >= 1, got " + std::to_string(random_points);
   if (threads < 0) return "--threads must be >= 0, got " + std::to_string(threads);
+  if (checkpoint_every < 0) return "--checkpoint-every must be >= 0, got " + std::to_string(checkpoint_every);
+  if (!resume_path.empty() && !fs::is_regular_file(resume_path))
+    return "--resume " + resume_path + ": no such file";
   if (std::string e = scaffold_init.Validate(); !e.empty()) return e;
   if (std::string e = train.Validate(); !e.empty()) return e;
+  if (std::string e = gaussians.Validate(); !e.empty()) return e;
   if (std::string e = triangulation.Validate(); !e.empty()) return e;
   return "";
 }
@@ -140,6 +158,7 @@ TrainCommandReport RunTrainCommand(const TrainCommandOptions& o, std::ostream& l
   CheckWritable(o.output_path, "--out");
   if (!o.report_path.empty()) CheckWritable(o.report_path, "--report");
   TrainCommandReport report;
+  report.model = o.model;
 
   const CameraSet cameras = ReadCameraSet(o.cameras_path);
   const TrainTestSplit split = MakeSplit(o, cameras);
@@ -159,16 +178,44 @@ TrainCommandReport RunTrainCommand(const TrainCommandOptions& o, std::ostream& l
       << "x" << report.height << " (" << report.load_seconds << " s)\n";
 
   const auto init_start = Clock::now();
-  const std::vector<Eigen::Vector3d> points = InitialPoints(o, cameras, train, split.train, &report);
-  report.num_initial_points = points.size();
-  ScaffoldInitOptions init_options = o.scaffold_init;
-  init_options.seed = o.seed;
-  ScaffoldGsModel model = InitialScaffoldModel(points, init_options, static_cast<int>(train.size()),
-                                               &report.scaffold_init);
+  const bool scaffold = o.model == "scaffold";
+  ScaffoldGsModel model;
+  GaussianCloud cloud;
+  TrainState resume;
+  if (!o.resume_path.empty()) {
+    resume = ReadTrainState(o.resume_path);
+    if (resume.model != o.model)
+      throw std::invalid_argument("--resume " + o.resume_path + ": written by --model " + resume.model +
+                                  ", not --model " + o.model);
+    const std::string model_path = CheckpointModelPath(o.resume_path);
+    SplatModel saved = ReadMapFile(model_path).model;
+    if (scaffold != std::holds_alternative<ScaffoldGsModel>(saved))
+      throw FormatError(model_path, "model", "not the kind of map the training state belongs to");
+    if (scaffold) model = std::get<ScaffoldGsModel>(std::move(saved));
+    else cloud = std::get<GaussianCloud>(std::move(saved));
+    report.init_used = "resume";
+    log << "train: resuming " << o.resume_path << " at iteration " << resume.Ints("run.iteration", 1)[0] << "\n";
+  }
+  const InitialCloud initial =
+      o.resume_path.empty() ? InitialPoints(o, cameras, train, split.train, &report) : InitialCloud{};
+  report.num_initial_points = initial.points.size();
+  if (!o.resume_path.empty()) {
+    // the model comes from the checkpoint
+  } else if (scaffold) {
+    ScaffoldInitOptions init_options = o.scaffold_init;
+    init_options.seed = o.seed;
+    model = InitialScaffoldModel(initial.points, init_options, static_cast<int>(train.size()), &report.scaffold_init);
+  } else {
+    std::vector<Eigen::Vector3f> rgb = initial.rgb;
+    if (rgb.size() != initial.points.size()) rgb.clear();
+    cloud = InitialGaussians(initial.points, rgb, o.gaussians.sh_degree);
+  }
   report.init_seconds = SecondsSince(init_start);
-  log << "train: " << points.size() << " initial points (" << report.init_used << ") -> "
-      << report.scaffold_init.num_anchors << " anchors, voxel " << report.scaffold_init.voxel_size << " ("
-      << report.init_seconds << " s)\n";
+  log << "train: " << initial.points.size() << " initial points (" << report.init_used << ") -> "
+      << (scaffold ? std::to_string(report.scaffold_init.num_anchors) + " anchors, voxel " +
+                         std::to_string(report.scaffold_init.voxel_size)
+                   : std::to_string(cloud.size()) + " Gaussians")
+      << " (" << report.init_seconds << " s)\n";
 
   ScaffoldTrainOptions train_options = o.train;
   train_options.seed = o.seed;
@@ -182,26 +229,50 @@ TrainCommandReport RunTrainCommand(const TrainCommandOptions& o, std::ostream& l
                                   std::to_string(SecondsSince(start)) + " s)");
     train_options.time_budget_seconds = left;
   }
-  training_internal::ProgressPrinter printer(log, o.progress_bar);
+  training_internal::ProgressPrinter printer(log, o.progress_bar, scaffold ? "anchors" : "gaussians");
   TrainCallbacks callbacks;
   callbacks.progress = [&](const TrainProgress& p) { printer.Print(p); };
   callbacks.snapshot = snapshot;
   callbacks.snapshot_every_seconds = snapshot_every_seconds;
-  TrainScaffold(train, train_options, &model, &report.train, callbacks);
+  if (o.checkpoint_every > 0) {
+    callbacks.checkpoint_every = o.checkpoint_every;
+    callbacks.checkpoint = [&](const SplatModel& current, const TrainState& state) {
+      UncertaintyMap checkpoint;
+      checkpoint.model = current;
+      checkpoint.provenance.source = o.images_dir;
+      checkpoint.provenance.source_format = "ugs-map train checkpoint (" + o.model + ")";
+      checkpoint.provenance.cameras = o.cameras_path;
+      const std::string state_path = o.output_path + ".ckpt.state";
+      StampAndWriteMapFile(CheckpointModelPath(state_path), "ugs-map train", &checkpoint);
+      WriteTrainState(state_path, state);
+    };
+  }
+  const TrainState* resume_from = o.resume_path.empty() ? nullptr : &resume;
+  if (scaffold) {
+    TrainScaffold(train, train_options, &model, &report.train, callbacks, resume_from);
+  } else {
+    GaussianTrainOptions gaussian_options = o.gaussians;
+    gaussian_options.iterations = train_options.iterations;
+    gaussian_options.time_budget_seconds = train_options.time_budget_seconds;
+    gaussian_options.coarse_until = train_options.coarse_until;
+    gaussian_options.seed = o.seed;
+    gaussian_options.num_threads = o.threads;
+    TrainGaussians(train, gaussian_options, &cloud, &report.train, callbacks, resume_from);
+  }
   printer.Finish();
   report.train_seconds = report.train.seconds;
 
   const auto evaluate_start = Clock::now();
-  const SplatModel trained = model;
+  const SplatModel trained = scaffold ? SplatModel(std::move(model)) : SplatModel(std::move(cloud));
   report.train_metrics = EvaluateViews(trained, train, o.train.near_plane);
   report.test_metrics = EvaluateViews(trained, test, o.train.near_plane);
   report.evaluate_seconds = SecondsSince(evaluate_start);
 
   const auto write_start = Clock::now();
   UncertaintyMap map;
-  map.model = std::move(model);
+  map.model = trained;
   map.provenance.source = o.images_dir;
-  map.provenance.source_format = "ugs-map train (scaffold)";
+  map.provenance.source_format = "ugs-map train (" + o.model + ")";
   map.provenance.cameras = o.cameras_path;
   map.provenance.num_views = static_cast<int>(train.size());
   StampAndWriteMapFile(o.output_path, "ugs-map train", &map);
@@ -220,7 +291,7 @@ TrainCommandReport RunTrainCommand(const TrainCommandOptions& o, std::ostream& l
 }
 
 nlohmann::json TrainReportJson(const TrainCommandOptions& o, const TrainCommandReport& r) {
-  const ScaffoldTrainSummary& t = r.train;
+  const TrainSummary& t = r.train;
   const TriangulationSummary& tri = r.triangulation;
   nlohmann::json j;
   j["model"] = o.model;
@@ -248,10 +319,10 @@ nlohmann::json TrainReportJson(const TrainCommandOptions& o, const TrainCommandR
                                   {"seconds", tri.total_seconds}};
   j["training"] = {{"iterations", t.iterations},
                    {"time_budget_seconds", o.train.time_budget_seconds},
-                   {"initial_anchors", t.initial_anchors},
-                   {"final_anchors", t.final_anchors},
-                   {"grown_anchors", t.grown_anchors},
-                   {"pruned_anchors", t.pruned_anchors},
+                   {"initial_elements", t.initial_elements},
+                   {"final_elements", t.final_elements},
+                   {"grown_elements", t.grown_elements},
+                   {"pruned_elements", t.pruned_elements},
                    {"adjusts", t.adjusts},
                    {"extent", t.extent},
                    {"first_loss", t.first_loss},
@@ -282,12 +353,13 @@ std::string DescribeTrainReport(const TrainCommandReport& r) {
   };
   table("held-out", r.test_metrics);
   table("training", r.train_metrics);
-  const ScaffoldTrainSummary& t = r.train;
+  const TrainSummary& t = r.train;
   std::snprintf(line, sizeof line,
-                "training: %d iterations (%.2f it/s), anchors %zu -> %zu (+%zu grown, -%zu pruned, %zu adjusts), "
+                "training: %d iterations (%.2f it/s), %s %zu -> %zu (+%zu grown, -%zu pruned, %zu adjusts), "
                 "loss %.4f -> %.4f\n",
-                t.iterations, t.seconds > 0 ? t.iterations / t.seconds : 0.0, t.initial_anchors, t.final_anchors,
-                t.grown_anchors, t.pruned_anchors, t.adjusts, t.first_loss, t.last_loss);
+                t.iterations, t.seconds > 0 ? t.iterations / t.seconds : 0.0,
+                r.model == "3dgs" ? "Gaussians" : "anchors", t.initial_elements, t.final_elements,
+                t.grown_elements, t.pruned_elements, t.adjusts, t.first_loss, t.last_loss);
   out += line;
   std::snprintf(line, sizeof line,
                 "seconds: load %.1f, init %.1f (%s, %zu points), train %.1f (decode %.1f, render %.1f, loss %.1f, "

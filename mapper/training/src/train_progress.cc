@@ -16,10 +16,10 @@ std::string Duration(double seconds) {
   return text;
 }
 
-std::string Figures(const TrainProgress& p) {
+std::string Figures(const TrainProgress& p, const std::string& elements) {
   char text[256];
-  std::snprintf(text, sizeof text, "it %d/%d  loss %.4f  psnr %.2f  anchors %zu  gaussians %zu  %.2f it/s  ETA %s",
-                p.iteration, p.iterations, p.loss, p.psnr, p.num_anchors, p.num_kept, p.iterations_per_second,
+  std::snprintf(text, sizeof text, "it %d/%d  loss %.4f  psnr %.2f  %s %zu  rendered %zu  %.2f it/s  ETA %s",
+                p.iteration, p.iterations, p.loss, p.psnr, elements.c_str(), p.num_elements, p.num_kept, p.iterations_per_second,
                 Duration(p.eta_seconds).c_str());
   return text;
 }
@@ -30,14 +30,14 @@ void ProgressPrinter::Print(const TrainProgress& p) {
   if (bar_) {
     constexpr int kWidth = 24;
     const int filled = static_cast<int>(std::lround(p.progress * kWidth));
-    out_ << "\r[" << std::string(filled, '#') << std::string(kWidth - filled, '.') << "] " << Figures(p) << "   "
+    out_ << "\r[" << std::string(filled, '#') << std::string(kWidth - filled, '.') << "] " << Figures(p, elements_) << "   "
          << std::flush;
     drawn_ = true;
     return;
   }
   if (p.seconds - last_plain_ < every_ && p.progress < 1.0) return;
   last_plain_ = p.seconds;
-  out_ << "train: " << Figures(p) << "\n" << std::flush;
+  out_ << "train: " << Figures(p, elements_) << "\n" << std::flush;
 }
 
 void ProgressPrinter::Finish() {

@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "ugs/mapper/counter_random.h"
@@ -24,6 +25,14 @@ class ViewSampler {
     const int view = stack_[pick];
     stack_.erase(stack_.begin() + static_cast<std::ptrdiff_t>(pick));
     return view;
+  }
+
+  // The sampler's state, to resume a run where it stopped.
+  const std::vector<int>& stack() const { return stack_; }
+  int64_t epoch() const { return epoch_; }
+  void Restore(std::vector<int> stack, int64_t epoch) {
+    stack_ = std::move(stack);
+    epoch_ = epoch;
   }
 
  private:

@@ -43,12 +43,21 @@ class Adam {
   // One step of params by grads (both size() long) at learning rate lr
   // (>= 0, finite). Throws std::invalid_argument on a size mismatch or bad lr.
   void Step(std::span<float> params, std::span<const float> grads, double lr);
+  // One step with a rate per column of rows of rates.size() values (entry i
+  // at rates[i % rates.size()]): one Adam for parameter groups that share a
+  // row, such as 3DGS's SH DC and rest coefficients. Throws as Step, and when
+  // rates.size() does not divide size().
+  void StepPerColumn(std::span<float> params, std::span<const float> grads, std::span<const double> rates);
 
   // Zero-extends the moments to new_size (or drops the tail), keeping t.
   void Resize(std::size_t new_size);
   // Keeps the rows (row_size floats each) whose keep flag is set, in order,
   // keeping t. keep.size() * row_size must equal size().
   void KeepRows(const std::vector<uint8_t>& keep, std::size_t row_size);
+
+  // Sets the step count and moments (a resumed run); throws
+  // std::invalid_argument when the moments' sizes differ or step < 0.
+  void Restore(int64_t step, std::vector<float> first_moment, std::vector<float> second_moment);
 
   std::size_t size() const { return first_moment_.size(); }
   int64_t step_count() const { return step_; }

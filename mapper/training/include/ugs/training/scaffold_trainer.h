@@ -22,6 +22,7 @@
 
 #include "ugs/formats/scaffold_gs.h"
 #include "ugs/training/training_photos.h"
+#include "ugs/training/training_run.h"
 
 namespace ugs {
 
@@ -74,50 +75,18 @@ struct ScaffoldTrainOptions {
   std::string Validate() const;
 };
 
-// One line of progress, given to the callback every `progress_every`
-// iterations and at the end.
-struct TrainProgress {
-  int iteration = 0;        // done
-  int iterations = 0;       // planned (with a time budget: the estimate)
-  double progress = 0;      // p in [0, 1]
-  double loss = 0, psnr = 0;  // of the last iteration's photo, smoothed
-  std::size_t num_anchors = 0, num_kept = 0;
-  double seconds = 0, iterations_per_second = 0, eta_seconds = 0;
-};
-
-struct ScaffoldTrainSummary {
-  int iterations = 0;
-  std::size_t initial_anchors = 0, final_anchors = 0, grown_anchors = 0, pruned_anchors = 0, adjusts = 0;
-  double extent = 0;
-  double first_loss = 0, last_loss = 0;  // mean over the first / last 5 % of the iterations
-  double seconds = 0, decode_seconds = 0, render_seconds = 0, loss_seconds = 0, backward_seconds = 0,
-         adam_seconds = 0, adjust_seconds = 0;
-  double rasterizer_backward_seconds = 0;  // of backward_seconds
-  std::vector<float> loss_curve;  // per iteration
-};
-
-using TrainProgressCallback = std::function<void(const TrainProgress&)>;
-using TrainSnapshotCallback = std::function<void(const ScaffoldGsModel&, const TrainProgress&)>;
-
-struct TrainCallbacks {
-  TrainProgressCallback progress;  // every progress_every iterations and at the end
-  int progress_every = 10;
-  // The model as it stands, every snapshot_every_seconds of training (e.g.
-  // to score held-out views against wall time). The time spent in it does
-  // not count towards the time budget, so a snapshot leaves the run as it
-  // would be without it.
-  TrainSnapshotCallback snapshot;
-  double snapshot_every_seconds = 60;
-};
-
 // Trains model (a model from InitialScaffoldModel) on the photos; appearance
 // rows (when appearance_dim > 0) index the photos. Throws
 // std::invalid_argument on invalid options or photos. Deterministic for a
 // given seed, iteration count and thread count (and the same for any thread
 // count: tested), unless a time budget sets the length.
+// resume_from: a state a checkpoint of a run with the same options, photos
+// and model wrote (callbacks.checkpoint); the run continues where it
+// stopped, and gives the same model as the uninterrupted run (for an
+// iteration-count schedule; tested).
 void TrainScaffold(const std::vector<TrainingPhoto>& photos, const ScaffoldTrainOptions& options,
-                   ScaffoldGsModel* model, ScaffoldTrainSummary* summary = nullptr,
-                   const TrainCallbacks& callbacks = {});
+                   ScaffoldGsModel* model, TrainSummary* summary = nullptr,
+                   const TrainCallbacks& callbacks = {}, const TrainState* resume_from = nullptr);
 
 // The reference's scene extent of the photos' camera centres.
 double CameraExtent(const std::vector<TrainingPhoto>& photos);

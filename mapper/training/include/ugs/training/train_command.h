@@ -12,6 +12,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "ugs/training/scaffold_init.h"
+#include "ugs/training/gaussian_trainer.h"
 #include "ugs/training/scaffold_trainer.h"
 #include "ugs/training/training_photos.h"
 #include "ugs/training/view_metrics.h"
@@ -34,6 +35,12 @@ struct TrainCommandOptions {
   double init_downscale = 0;
   std::string report_path;
   int random_points = 20000;  // --init random
+  // > 0: every N iterations, the model to <out>.ckpt.vdb and the run's state
+  // to <out>.ckpt.state (both replaced atomically).
+  int checkpoint_every = 0;
+  // A .ckpt.state file (its .ckpt.vdb beside it): continue that run. The
+  // options must be the run's own (same photos, model, iterations, seed).
+  std::string resume_path;
   bool progress_bar = true;   // a bar on a terminal, plain lines otherwise
   int threads = 0;
   std::uint64_t seed = 0;
@@ -45,7 +52,10 @@ struct TrainCommandOptions {
     o.config.voxel_size = 0;
     return o;
   }();
+  // Iterations, the time budget and coarse_until are read from here for both
+  // models; the rest of it is Scaffold-GS's.
   ScaffoldTrainOptions train;
+  GaussianTrainOptions gaussians;  // --model 3dgs
   TriangulationOptions triangulation;
 
   // Empty when valid; else a sentence naming the option and value.
@@ -53,13 +63,14 @@ struct TrainCommandOptions {
 };
 
 struct TrainCommandReport {
+  std::string model;  // scaffold | 3dgs
   std::size_t num_train = 0, num_test = 0;
   int width = 0, height = 0;  // of the first training photo
   std::string init_used;      // points3d | triangulate | random
   std::size_t num_initial_points = 0;
   TriangulationSummary triangulation;
   ScaffoldInitSummary scaffold_init;
-  ScaffoldTrainSummary train;
+  TrainSummary train;
   ViewMetrics train_metrics, test_metrics;
   double load_seconds = 0, init_seconds = 0, train_seconds = 0, evaluate_seconds = 0, write_seconds = 0,
          total_seconds = 0;
