@@ -46,11 +46,14 @@ void Adam::StepPerColumn(std::span<float> params, std::span<const float> grads, 
   float* m = first_moment_.data();
   float* v = second_moment_.data();
   const std::size_t columns = rates.size();
-  for (std::size_t i = 0; i < params.size(); ++i) {
-    const float g = grads[i];
-    m[i] = m[i] + (g - m[i]) * (1.0f - beta1);  // torch's lerp_(g, 1 - beta1)
-    v[i] = v[i] * beta2 + g * g * (1.0f - beta2);
-    params[i] -= step_size[columns == 1 ? 0 : i % columns] * (m[i] / (std::sqrt(v[i]) / correction2_sqrt + eps));
+  for (std::size_t row = 0; row < params.size(); row += columns) {
+    for (std::size_t c = 0; c < columns; ++c) {
+      const std::size_t i = row + c;
+      const float g = grads[i];
+      m[i] = m[i] + (g - m[i]) * (1.0f - beta1);  // torch's lerp_(g, 1 - beta1)
+      v[i] = v[i] * beta2 + g * g * (1.0f - beta2);
+      params[i] -= step_size[c] * (m[i] / (std::sqrt(v[i]) / correction2_sqrt + eps));
+    }
   }
 }
 
