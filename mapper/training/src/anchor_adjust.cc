@@ -1,5 +1,7 @@
 #include "anchor_adjust.h"
 
+#include "training_common.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -22,17 +24,6 @@ Cell CellOf(const float p[3], double size) {
   // torch.round: half to even, as std::nearbyint in the default rounding mode.
   return {static_cast<int64_t>(std::nearbyint(p[0] / size)), static_cast<int64_t>(std::nearbyint(p[1] / size)),
           static_cast<int64_t>(std::nearbyint(p[2] / size))};
-}
-
-template <typename T>
-void KeepRows(const std::vector<uint8_t>& keep, std::size_t row, std::vector<T>* values) {
-  std::size_t out = 0;
-  for (std::size_t a = 0; a < keep.size(); ++a) {
-    if (!keep[a]) continue;
-    if (out != a) std::copy_n(values->begin() + a * row, row, values->begin() + out * row);
-    ++out;
-  }
-  values->resize(out * row);
 }
 
 }  // namespace

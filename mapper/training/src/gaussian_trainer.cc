@@ -31,16 +31,6 @@ void AppendRows(const std::vector<uint8_t>& flags, std::size_t row, std::vector<
     if (flags[i]) values->insert(values->end(), values->begin() + i * row, values->begin() + (i + 1) * row);
 }
 
-void KeepRows(const std::vector<uint8_t>& keep, std::size_t row, std::vector<float>* values) {
-  std::size_t out = 0;
-  for (std::size_t i = 0; i < keep.size(); ++i) {
-    if (!keep[i]) continue;
-    if (out != i) std::copy_n(values->begin() + i * row, row, values->begin() + out * row);
-    ++out;
-  }
-  values->resize(out * row);
-}
-
 class GaussianTrainer {
  public:
   GaussianTrainer(const std::vector<TrainingPhoto>& photos, const GaussianTrainOptions& o, GaussianCloud* cloud,
@@ -385,16 +375,10 @@ void TrainGaussians(const std::vector<TrainingPhoto>& photos, const GaussianTrai
   TrainSummary local;
   TrainSummary* out = summary ? summary : &local;
   *out = {};
-  const auto run = [&] {
+  RunInArena(options.num_threads, [&] {
     GaussianTrainer trainer(photos, options, cloud, out);
     trainer.Run(callbacks, resume_from);
-  };
-  if (options.num_threads == 0) {
-    run();
-  } else {
-    tbb::task_arena arena(options.num_threads);
-    arena.execute(run);
-  }
+  });
 }
 
 }  // namespace ugs

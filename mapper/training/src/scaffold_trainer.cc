@@ -332,16 +332,10 @@ void TrainScaffold(const std::vector<TrainingPhoto>& photos, const ScaffoldTrain
   TrainSummary local;
   TrainSummary* out = summary ? summary : &local;
   *out = {};
-  const auto run = [&] {
+  training_internal::RunInArena(options.num_threads, [&] {
     Trainer trainer(photos, options, model, out);
     trainer.Run(callbacks, resume_from);
-  };
-  if (options.num_threads == 0) {
-    run();
-  } else {
-    tbb::task_arena arena(options.num_threads);
-    arena.execute(run);
-  }
+  });
 }
 
 }  // namespace ugs

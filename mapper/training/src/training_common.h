@@ -1,7 +1,11 @@
 // Internal to the trainers: what the Scaffold-GS and 3DGS loops share.
 #pragma once
 
+#include <tbb/task_arena.h>
+
+#include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <functional>
 #include <utility>
 #include <string>
@@ -56,6 +60,29 @@ class RunClock {
   Clock::time_point start_;
   double paused_ = 0;
 };
+
+// fn() in an arena of num_threads threads (0: the caller's, TBB's default).
+template <typename F>
+void RunInArena(int num_threads, F&& fn) {
+  if (num_threads == 0) {
+    fn();
+  } else {
+    tbb::task_arena arena(num_threads);
+    arena.execute(fn);
+  }
+}
+
+// Keeps the rows (row values each) whose flag is set, in order.
+template <typename T>
+void KeepRows(const std::vector<uint8_t>& keep, std::size_t row, std::vector<T>* values) {
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < keep.size(); ++i) {
+    if (!keep[i]) continue;
+    if (out != i) std::copy_n(values->begin() + i * row, row, values->begin() + out * row);
+    ++out;
+  }
+  values->resize(out * row);
+}
 
 // The Adam moments and step counts of parameter groups, and a view sampler,
 // in and out of a TrainState (entries "adam.<g>.m", "adam.<g>.v",
