@@ -33,6 +33,24 @@ find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d)
 find_package(OpenEXR CONFIG REQUIRED)  # the config, not OpenVDB's Find module
 find_package(Ceres REQUIRED)  # the triangulator's point refinement (mapper/triangulation)
+# Debian's Ceres package names its static archive, built for baseline x86-64
+# (Eigen aligned to 16 bytes, glibc malloc taken as aligned). Linked into code
+# built with -march=native (AVX-512: 64 bytes) or a sanitizer, its copies of
+# Eigen's inline functions merge with ours and the linker keeps one of each:
+# Ceres' plain-malloc aligned_malloc then meets our hand-made aligned free,
+# which frees a header nobody wrote (heap corruption in `ugs-map train`). The
+# shared library keeps its Eigen to itself (it exports no Eigen internals), so
+# link that one (tests/triangulation/eigen_abi_test.cc).
+get_target_property(UGS_CERES_ARCHIVE Ceres::ceres IMPORTED_LOCATION_RELEASE)
+string(REGEX REPLACE "\\.a$" ".so" UGS_CERES_SHARED "${UGS_CERES_ARCHIVE}")
+if(UGS_CERES_ARCHIVE MATCHES "\\.a$")
+  if(NOT EXISTS "${UGS_CERES_SHARED}")
+    message(FATAL_ERROR "Ceres: ${UGS_CERES_ARCHIVE} is a static archive and ${UGS_CERES_SHARED} is missing; "
+                        "a static Ceres mixes its Eigen ABI with this project's (install libceres-dev)")
+  endif()
+  set_target_properties(Ceres::ceres PROPERTIES IMPORTED_LOCATION_RELEASE "${UGS_CERES_SHARED}"
+                                                IMPORTED_LOCATION "${UGS_CERES_SHARED}")
+endif()
 
 # Where the real data written by others lives (never copied here). Tests and
 # benches read it from there and skip when it is absent; UGS_SHARED_DATA in the

@@ -85,6 +85,6 @@ add_dependencies(mapper_tests ugs-map ugs-loc)
 add_dependencies(training_tests ugs-map)
 add_dependencies(localize_tests ugs-loc)
 ugs_test_executable(triangulation_tests
-  SOURCES triangulation/fox_triangulation_test.cc triangulation/synthetic_corner.cc
-          triangulation/triangulation_test.cc
-  LINK ugs_triangulation ugs_match ugs_render ugs_formats nlohmann_json::nlohmann_json TBB::tbb)
+  SOURCES triangulation/eigen_abi_test.cc triangulation/fox_triangulation_test.cc
+          triangulation/synthetic_corner.cc triangulation/triangulation_test.cc
+  LINK ugs_triangulation ugs_match ugs_render ugs_formats Ceres::ceres nlohmann_json::nlohmann_json TBB::tbb)

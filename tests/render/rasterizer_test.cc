@@ -88,6 +88,33 @@ TEST(Rasterizer, ManyOverlappingGaussiansHitTheTransmittanceStop) {
   ExpectMatchesReference(cloud, TestCamera(), TestPose(), {});
 }
 
+// The blending skips each Gaussian's pixels outside the box where alpha can
+// reach 1/255 (tile_lists.cc, ClipToAlphaBox), which the reference renderer
+// does not: the contributor counts must agree exactly, on the shapes where
+// the box's margins matter: needle-thin, rotated, opacities a hair above
+// 1/255 or near 1, with and without the covariance dilation.
+TEST(Rasterizer, ClippedFootprintsKeepEveryContribution) {
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    RandomSceneOptions scene_options;
+    scene_options.num_gaussians = 800;
+    scene_options.seed = 40 + seed;
+    GaussianCloud cloud = RandomScene(scene_options);
+    const float logits[] = {-5.5f, -5.53f, -4.0f, -2.2f, 0.0f, 2.0f, 4.6f, 8.0f};  // o from 0.0040 to 0.9997
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      cloud.opacity_logits[i] = logits[i % 8];
+      if (i % 3 == 0) {  // needles: one axis 300x to 3000x the others
+        cloud.log_scales[3 * i + (i % 2)] += 3.0f + static_cast<float>(i % 5);
+        cloud.log_scales[3 * i + 2] -= 2.0f;
+      }
+    }
+    for (float dilation : {0.3f, 0.0f}) {
+      RenderOptions options;
+      options.covariance_dilation = dilation;
+      ExpectMatchesReference(cloud, TestCamera(), TestPose(), options);
+    }
+  }
+}
+
 TEST(Rasterizer, IdenticalBytesForOneAndTwoThreads) {
   RandomSceneOptions scene_options;
   scene_options.num_gaussians = 20000;  // enough for several binning chunks

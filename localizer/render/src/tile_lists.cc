@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "ugs/render/spherical_harmonics.h"
+#include "ugs/render/splat_math.h"
 
 namespace ugs::render_internal {
 
@@ -79,6 +80,41 @@ void RadixSortByKey(std::vector<uint32_t>& keys, std::vector<uint32_t>& values, 
   }
 }
 
+// Clips g's footprint square to the box outside which blending computes
+// alpha < 1/255 at every pixel centre. Those pixels are skipped by blending
+// anyway, so no pixel changes, but the tiles, rows and lanes the Gaussian
+// never reaches are not visited: with 3DGS' initial opacity 0.1 the box is
+// 2.55 sigma wide where the square is 3 lambda_max^(1/2), and elongated
+// Gaussians lose the square's empty corners. alpha >= 1/255 needs
+// d^T C d <= 2 ln(o 255) = level for the float conic C blending evaluates,
+// whose extent along x is (level C_yy / det C)^(1/2). The margins cover the
+// float evaluation of the power (relative rounding of its terms, at most
+// level * condition in size), of dx = mean - x and of exp; a Gaussian that
+// reaches no pixel keeps its sorted position with an empty box.
+void ClipToAlphaBox(BlendGaussian* g) {
+  const double a = g->conic_a, b = g->conic_b, c = g->conic_c;
+  const double det = a * c - b * b;  // exact products of floats
+  if (!(a > 0.0 && c > 0.0 && det > 0.0 && std::isfinite(a * c))) return;
+  const double level = 2.0 * std::log(static_cast<double>(g->opacity) / kMinAlpha);
+  if (!(level >= 0.0)) {  // opacity < 1/255: alpha < 1/255 everywhere
+    g->x_max = g->x_min - 1;
+    g->y_max = g->y_min - 1;
+    return;
+  }
+  const double condition = a * c / det;
+  const double padded = level * (1.0 + 1e-4 * condition) + 1e-2;
+  const auto clip = [&](double mean, double half, int32_t* lo, int32_t* hi) {
+    half += 1e-3 + 1e-6 * std::abs(mean);
+    const double first = std::ceil(mean - half), last = std::floor(mean + half);
+    if (first > *lo) *lo = first > *hi ? *hi + 1 : static_cast<int32_t>(first);
+    if (last < *hi) *hi = last < *lo ? *lo - 1 : static_cast<int32_t>(last);
+  };
+  clip(g->mean_x, std::sqrt(padded * c / det), &g->x_min, &g->x_max);
+  clip(g->mean_y, std::sqrt(padded * a / det), &g->y_min, &g->y_max);
+}
+
+bool IsEmptyBox(const BlendGaussian& g) { return g.x_min > g.x_max || g.y_min > g.y_max; }
+
 // Projects every Gaussian, then keeps the visible ones sorted front to back.
 void ProjectAndSort(const GaussianCloud& cloud, const RenderOptions& options, ViewLists* view) {
   const std::size_t n = cloud.size();
@@ -95,6 +131,7 @@ void ProjectAndSort(const GaussianCloud& cloud, const RenderOptions& options, Vi
       BlendGaussian& g = view->staging[i];
       g = {p.mean_x, p.mean_y, p.conic_a, p.conic_b, p.conic_c, p.opacity, p.depth, {0, 0, 0},
            p.x_min, p.x_max, p.y_min, p.y_max};
+      ClipToAlphaBox(&g);
       ForwardColour(cloud, i, view->camera, sh_degree, g.rgb);
     }
   });
@@ -118,6 +155,7 @@ void ProjectAndSort(const GaussianCloud& cloud, const RenderOptions& options, Vi
 
 template <typename Fn>
 void ForEachTile(const BlendGaussian& g, int tiles_x, Fn&& fn) {
+  if (IsEmptyBox(g)) return;
   for (int ty = g.y_min / kTileSize; ty <= g.y_max / kTileSize; ++ty)
     for (int tx = g.x_min / kTileSize; tx <= g.x_max / kTileSize; ++tx)
       fn(static_cast<std::size_t>(ty) * tiles_x + tx);

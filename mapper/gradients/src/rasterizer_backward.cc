@@ -4,6 +4,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cstring>
 #include <limits>
@@ -41,6 +43,17 @@ void CheckGradientSize(std::span<const float> buffer, std::size_t expected, cons
     throw std::invalid_argument(std::string("RenderOutputGradients: ") + name + " has " +
                                 std::to_string(buffer.size()) + " values, expected " + std::to_string(expected) +
                                 " (or none)");
+}
+
+// a * b + c, fused where the target has FMA. Only for the sums of the
+// sweep: the replayed forward decisions (alpha, 1/255, 1e-4) keep the
+// forward's unfused arithmetic. Either way the same on every thread count.
+inline Float16 MulAdd(Float16 a, Float16 b, Float16 c) {
+#if defined(__AVX512F__)
+  return _mm512_fmadd_ps(a, b, c);
+#else
+  return a * b + c;
+#endif
 }
 
 inline Float16 Load(const float* p) { return *reinterpret_cast<const Float16*>(p); }
@@ -159,8 +172,11 @@ struct RowContribution {
 
 // Undoes Gaussian g in one row (back to front) and returns its contribution:
 // T before it is T after / (1 - alpha), and S_f <- alpha f + (1 - alpha) S_f.
+// Inlined into the sweep so that the contribution stays in registers for the
+// policy's sums instead of a round trip through memory (a profile's largest
+// symbol when it was a call).
 template <int kNumInputs>
-bool UndoRow(const BlendGaussian& g, int32_t position, const TileBounds& b, int y, TileState<kNumInputs>& s,
+[[gnu::always_inline]] inline bool UndoRow(const BlendGaussian& g, int32_t position, const TileBounds& b, int y, TileState<kNumInputs>& s,
              RowContribution& out) {
   const int lane0 = (y - b.y0) * kTileSize;
   const Int16 lane_x = kLaneOffsets + b.x0;
@@ -169,27 +185,30 @@ bool UndoRow(const BlendGaussian& g, int32_t position, const TileBounds& b, int 
   const Float16 dx = g.mean_x - __builtin_convertvector(lane_x, Float16);
   const float dy = g.mean_y - static_cast<float>(y);
   const Float16 power = GaussianPower(g.conic_a, g.conic_b, g.conic_c, dx, dy);
-  const Float16 alpha = GaussianAlpha(g.opacity, power);
+  // GaussianAlpha's operations, keeping exp(power) for the opacity slope.
+  const Float16 zero{};
+  const Float16 gauss = ExpNonPositive(power);
+  const Float16 unclamped = g.opacity * gauss;
+  const Float16 alpha = power > 0.0f ? zero : (unclamped > kMaxAlpha ? zero + kMaxAlpha : unclamped);
   const Int16 blended = candidate & (alpha >= kMinAlpha);
   if (!Any(blended)) return false;
 
-  const Float16 zero{};
-  const Float16 gauss = ExpNonPositive(power);
   // Below the cap alpha = o exp(power); at the cap it is the constant 0.99.
-  const Int16 sloped = blended & (g.opacity * gauss <= kMaxAlpha);
+  const Int16 sloped = blended & (unclamped <= kMaxAlpha);
   const Float16 one_minus = 1.0f - alpha;
+  const Float16 inv_one_minus = 1.0f / one_minus;
   const Float16 t_after = Load(s.transmittance + lane0);
-  const Float16 t = blended ? t_after / one_minus : t_after;
+  const Float16 t = blended ? t_after * inv_one_minus : t_after;
   Store(s.transmittance + lane0, t);
   out.weight = blended ? alpha * t : zero;
   const float features[kNumBehindFeatures] = {g.rgb[0], g.rgb[1], g.rgb[2], g.depth};
   for (int f = 0; f < kNumBehindFeatures; ++f) {
     const Float16 behind = Load(s.behind[f] + lane0);
     out.d_alpha[f] = blended ? t * (features[f] - behind) : zero;
-    Store(s.behind[f] + lane0, blended ? alpha * features[f] + one_minus * behind : behind);
+    Store(s.behind[f] + lane0, blended ? MulAdd(one_minus, behind, alpha * features[f]) : behind);
   }
   // sum(w) = 1 - T_final = 1 - prod (1 - alpha_j): no cancellation this way.
-  out.d_alpha[kFeatureOne] = blended ? Load(s.final_transmittance + lane0) / one_minus : zero;
+  out.d_alpha[kFeatureOne] = blended ? Load(s.final_transmittance + lane0) * inv_one_minus : zero;
   // power = -(a dx^2 + c dy^2) / 2 - b dx dy and d alpha / d power = alpha.
   const Float16 d_power_dx = 0.0f - (g.conic_a * dx + g.conic_b * dy);
   const Float16 d_power_dy = 0.0f - (g.conic_b * dx + g.conic_c * dy);
@@ -353,10 +372,10 @@ struct GradientPolicy {
   template <class State>
   void Accumulate(const RowContribution& row, const State& s, int lane0, const BlendGaussian&, Float16* sums) const {
     Float16 d_alpha = row.d_alpha[0] * Load(s.input[0] + lane0);
-    for (int f = 1; f < kNumFeatures; ++f) d_alpha += row.d_alpha[f] * Load(s.input[f] + lane0);
-    for (int k = 0; k < kNumAlphaSlopes; ++k) sums[k] += d_alpha * row.slope[k];
-    for (int c = 0; c < 3; ++c) sums[kViewRed + c] += Load(s.input[c] + lane0) * row.weight;
-    sums[kViewDepth] += Load(s.input[kFeatureDepth] + lane0) * row.weight;
+    for (int f = 1; f < kNumFeatures; ++f) d_alpha = MulAdd(row.d_alpha[f], Load(s.input[f] + lane0), d_alpha);
+    for (int k = 0; k < kNumAlphaSlopes; ++k) sums[k] = MulAdd(d_alpha, row.slope[k], sums[k]);
+    for (int c = 0; c < 3; ++c) sums[kViewRed + c] = MulAdd(Load(s.input[c] + lane0), row.weight, sums[kViewRed + c]);
+    sums[kViewDepth] = MulAdd(Load(s.input[kFeatureDepth] + lane0), row.weight, sums[kViewDepth]);
   }
 };
 

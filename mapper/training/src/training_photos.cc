@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -37,7 +38,24 @@ std::string MaskPath(const std::string& masks_dir, const std::string& name) {
 // The size after downscaling by d (at least 1 pixel).
 int Scaled(int size, double d) { return std::max(1, static_cast<int>(std::lround(size / d))); }
 
-TrainingPhoto LoadPhoto(const PosedImage& posed, const TrainingPhotoOptions& options) {
+// Where the undistorted camera sees beyond the photo there is no data: 1
+// inside, fractional at the edge, 0 beyond (the photo's full size). A
+// function of the camera alone, so computed once per distinct camera.
+std::vector<float> UndistortedCoverage(const PinholeCamera& camera) {
+  Image ones(camera.width, camera.height, 1);
+  std::fill(ones.data.begin(), ones.data.end(), 1.0f);
+  return UndistortImage(ones, camera).data;
+}
+
+using CameraKey = std::array<double, 11>;
+CameraKey KeyOf(const PinholeCamera& c) {
+  return {double(c.width), double(c.height), c.fx, c.fy, c.cx, c.cy, c.distortion.k1, c.distortion.k2,
+          c.distortion.p1, c.distortion.p2, c.distortion.k3};
+}
+
+// coverage: UndistortedCoverage of the photo's camera, empty without distortion.
+TrainingPhoto LoadPhoto(const PosedImage& posed, const TrainingPhotoOptions& options,
+                        const std::vector<float>& coverage) {
   const std::string path =
       options.images_dir.empty() ? posed.image_path : (fs::path(options.images_dir) / posed.name).string();
   Image image = ReadImage(path);
@@ -70,14 +88,9 @@ TrainingPhoto LoadPhoto(const PosedImage& posed, const TrainingPhotoOptions& opt
   }
   photo.camera = camera;
   photo.rgb = std::move(image);
-  std::vector<float> mask;  // full-size weights, before downscaling
-  if (!posed.camera.distortion.IsZero()) {
-    // Where the undistorted camera sees beyond the photo there is no data:
-    // those pixels are masked, not scored as black.
-    Image ones(posed.camera.width, posed.camera.height, 1);
-    std::fill(ones.data.begin(), ones.data.end(), 1.0f);
-    mask = UndistortImage(ones, posed.camera).data;
-  }
+  // Full-size weights, before downscaling; pixels beyond the photo are
+  // masked, not scored as black.
+  std::vector<float> mask = coverage;
   if (!options.masks_dir.empty()) {
     const std::string mask_path = MaskPath(options.masks_dir, posed.name);
     Image user = ReadImage(mask_path);
@@ -122,12 +135,23 @@ std::vector<TrainingPhoto> LoadTrainingPhotos(const CameraSet& cameras, const st
     throw std::invalid_argument("TrainingPhotoOptions: " + error);
   std::vector<const PosedImage*> posed;
   for (const std::string& name : names) posed.push_back(&FindImage(cameras, name));
+  std::map<CameraKey, std::vector<float>> coverage;  // per distinct distorted camera
+  std::vector<std::pair<const PinholeCamera*, std::vector<float>*>> to_fill;
+  for (const PosedImage* image : posed) {
+    if (image->camera.distortion.IsZero()) continue;
+    auto [it, inserted] = coverage.emplace(KeyOf(image->camera), std::vector<float>{});
+    if (inserted) to_fill.emplace_back(&image->camera, &it->second);
+  }
+  const std::vector<float> none;
   std::vector<TrainingPhoto> photos(names.size());
   std::vector<std::exception_ptr> errors(names.size());
   const auto load = [&] {
+    tbb::parallel_for(std::size_t{0}, to_fill.size(),
+                      [&](std::size_t i) { *to_fill[i].second = UndistortedCoverage(*to_fill[i].first); });
     tbb::parallel_for(std::size_t{0}, names.size(), [&](std::size_t i) {
       try {
-        photos[i] = LoadPhoto(*posed[i], options);
+        const PinholeCamera& camera = posed[i]->camera;
+        photos[i] = LoadPhoto(*posed[i], options, camera.distortion.IsZero() ? none : coverage.at(KeyOf(camera)));
       } catch (...) {
         errors[i] = std::current_exception();
       }

@@ -22,6 +22,9 @@ struct BlendGaussian {
   float conic_a, conic_b, conic_c;
   float opacity, depth;
   float rgb[3];
+  // The footprint square (ProjectedGaussian) clipped to where alpha can reach
+  // 1/255 (tile_lists.cc, ClipToAlphaBox): pixels [x_min, x_max] x [y_min,
+  // y_max], inclusive; empty (min > max) when it reaches no pixel.
   int32_t x_min, x_max, y_min, y_max;
 };
 
