@@ -33,6 +33,7 @@
 #include "ugs/gradients/fisher.h"
 #include "ugs/gradients/scaffold_fisher.h"
 #include "ugs/mapper/bake.h"
+#include "ugs/mapper/counter_random.h"
 #include "ugs/mapper/scaffold_distill.h"
 #include "ugs/render/rasterizer.h"
 #include "ugs/training/scaffold_init.h"
@@ -175,9 +176,13 @@ std::vector<ugs::TrainingPhoto> Photos(const ugs::SynthScene& scene, const ugs::
 // A Scaffold-GS map trained as `ugs-map train` trains one, from the scene's
 // training photos (renders of its clean map), initial points triangulated
 // from them; then baked as the distilled one.
+// random_points > 0 adds that many points uniform in the room to the
+// triangulated ones (as `ugs-map train --init random` draws them in the
+// cameras' ball): regions that too few photos see to triangulate then still
+// get anchors, which training can only constrain as well as those photos do.
 ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
                                        const std::vector<ugs::PosedImage>& views, const ugs::BakeOptions& bake,
-                                       int threads, int iterations) {
+                                       int threads, int iterations, int random_points, uint64_t seed) {
   auto t0 = Clock::now();
   const std::vector<ugs::TrainingPhoto> photos = Photos(scene, scene_options, scene.training_views.images);
   std::vector<ugs::TriangulationView> triangulation_views;
@@ -185,7 +190,13 @@ ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::
     triangulation_views.push_back({&p.rgb, nullptr, p.camera, p.cam_from_world});
   ugs::TriangulationOptions triangulation;
   triangulation.num_threads = threads;
-  const ugs::TriangulatedPoints points = ugs::TriangulatePoints(triangulation_views, triangulation);
+  ugs::TriangulatedPoints points = ugs::TriangulatePoints(triangulation_views, triangulation);
+  const std::size_t num_triangulated = points.points_in_world.size();
+  const ugs::CounterRandom random = ugs::CounterRandom(seed).Key({0x726e64});
+  for (int i = 0; i < random_points; ++i) {
+    const Eigen::Vector3d u(random.Uniform(3 * i), random.Uniform(3 * i + 1), random.Uniform(3 * i + 2));
+    points.points_in_world.push_back(scene.room.min + u.cwiseProduct(scene.room.max - scene.room.min));
+  }
   ugs::ScaffoldInitOptions init;
   init.config.voxel_size = 0;
   ugs::ScaffoldInitSummary init_summary;
@@ -198,9 +209,9 @@ ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::
   ugs::TrainScaffold(photos, train, &std::get<ugs::ScaffoldGsModel>(map.model), &summary);
   const ugs::ViewMetrics held_out =
       ugs::EvaluateViews(map.model, Photos(scene, scene_options, scene.query_views.images), train.near_plane);
-  std::printf("train: %zu triangulated points -> %zu anchors (voxel %.3f m), %d iterations -> %zu anchors, %.1f s; "
-              "query photos: %.1f dB, SSIM %.3f\n",
-              points.points_in_world.size(), init_summary.num_anchors, init_summary.voxel_size, summary.iterations,
+  std::printf("train: %zu triangulated + %d random points -> %zu anchors (voxel %.3f m), %d iterations -> %zu "
+              "anchors, %.1f s; query photos: %.1f dB, SSIM %.3f\n",
+              num_triangulated, random_points, init_summary.num_anchors, init_summary.voxel_size, summary.iterations,
               summary.final_elements, Seconds(t0), held_out.mean_psnr, held_out.mean_ssim);
   BakeScaffold(scene, views, bake, threads, &map);
   return map;
@@ -248,6 +259,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"gaussians", "scaffold", "trained"}))
       ->capture_default_str();
   app.add_option("--train-iterations", train_iterations, "Iterations of --model trained")->capture_default_str();
+  int train_random_points = 0;
+  app.add_option("--train-random-points", train_random_points,
+                 "--model trained: random points in the room added to the triangulated ones")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   ugs::SynthSceneOptions scene_options = small ? ugs::SynthSceneOptions::Small() : ugs::SynthSceneOptions();
@@ -266,7 +282,7 @@ int main(int argc, char** argv) {
   const bool scaffold = model != "gaussians";
   ugs::UncertaintyMap map =
       model == "trained"
-          ? TrainedScaffoldMap(scene, scene_options, views, bake, threads, train_iterations)
+          ? TrainedScaffoldMap(scene, scene_options, views, bake, threads, train_iterations, train_random_points, seed)
           : (scaffold ? BakedScaffoldMap(scene, scene_options, views, bake, threads)
                       : BakedExplicitMap(scene, views, bake, threads));
   if (uniform_uncertainty) map.uncertainty.clear();
