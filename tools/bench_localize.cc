@@ -103,8 +103,27 @@ ugs::UncertaintyMap BakedExplicitMap(const ugs::SynthScene& scene, const std::ve
   return map;
 }
 
+// Bakes a Scaffold-GS map with the Scaffold-GS Fisher (offsets and features,
+// the bake's default) and prints the region contrast.
 void BakeScaffold(const ugs::SynthScene& scene, const std::vector<ugs::PosedImage>& views,
-                  const ugs::BakeOptions& bake, int threads, ugs::UncertaintyMap* out);
+                  const ugs::BakeOptions& bake, int threads, ugs::UncertaintyMap* out) {
+  ugs::UncertaintyMap& map = *out;
+  const ugs::ScaffoldGsModel& model = std::get<ugs::ScaffoldGsModel>(map.model);
+  const auto t0 = Clock::now();
+  ugs::ScaffoldFisherOptions fisher_options;
+  fisher_options.output = ugs::ParseFisherOutput(bake.output);
+  fisher_options.render.num_threads = threads;
+  fisher_options.decode = ugs::DecodeOptionsFor(fisher_options.render);
+  const ugs::ScaffoldFisherDiagonal fisher = ugs::AccumulateScaffoldFisher(model, views, fisher_options);
+  ugs::ReduceScaffoldFisher(fisher, {"offset", "feature"}, bake.lambda, &map.uncertainty, &map.information);
+  std::printf("scaffold bake: %zu views at %d px, %.1f s, %.0f %% of the visible neural Gaussians kept\n",
+              views.size(), bake.width, Seconds(t0), 100 * fisher.mean_kept_fraction);
+  // Constrained: kept and blended somewhere (its offset has information).
+  std::vector<uint8_t> seen(map.uncertainty.size());
+  for (std::size_t e = 0; e < seen.size(); ++e)
+    seen[e] = fisher.offsets[3 * e] > 0 || fisher.offsets[3 * e + 1] > 0 || fisher.offsets[3 * e + 2] > 0;
+  PrintRegionContrast(map, scene.poorly_seen, seen);
+}
 
 // The imperfect map distilled into Scaffold-GS at the training views, baked
 // with the Scaffold-GS Fisher (offsets and features, the bake's default).
@@ -129,28 +148,6 @@ ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::Sy
               query_psnr.psnr_mean, query_psnr.psnr_min);
   BakeScaffold(scene, views, bake, threads, &map);
   return map;
-}
-
-// Bakes a Scaffold-GS map with the Scaffold-GS Fisher (offsets and features,
-// the bake's default) and prints the region contrast.
-void BakeScaffold(const ugs::SynthScene& scene, const std::vector<ugs::PosedImage>& views,
-                  const ugs::BakeOptions& bake, int threads, ugs::UncertaintyMap* out) {
-  ugs::UncertaintyMap& map = *out;
-  const ugs::ScaffoldGsModel& model = std::get<ugs::ScaffoldGsModel>(map.model);
-  const auto t0 = Clock::now();
-  ugs::ScaffoldFisherOptions fisher_options;
-  fisher_options.output = ugs::ParseFisherOutput(bake.output);
-  fisher_options.render.num_threads = threads;
-  fisher_options.decode = ugs::DecodeOptionsFor(fisher_options.render);
-  const ugs::ScaffoldFisherDiagonal fisher = ugs::AccumulateScaffoldFisher(model, views, fisher_options);
-  ugs::ReduceScaffoldFisher(fisher, {"offset", "feature"}, bake.lambda, &map.uncertainty, &map.information);
-  std::printf("scaffold bake: %zu views at %d px, %.1f s, %.0f %% of the visible neural Gaussians kept\n",
-              views.size(), bake.width, Seconds(t0), 100 * fisher.mean_kept_fraction);
-  // Constrained: kept and blended somewhere (its offset has information).
-  std::vector<uint8_t> seen(map.uncertainty.size());
-  for (std::size_t e = 0; e < seen.size(); ++e)
-    seen[e] = fisher.offsets[3 * e] > 0 || fisher.offsets[3 * e + 1] > 0 || fisher.offsets[3 * e + 2] > 0;
-  PrintRegionContrast(map, scene.poorly_seen, seen);
 }
 
 // The clean map rendered at the views, as training photos.

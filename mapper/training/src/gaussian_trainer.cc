@@ -304,32 +304,32 @@ class GaussianTrainer {
 }  // namespace
 
 std::string GaussianTrainOptions::Validate() const {
-  if (iterations < 1) return "iterations must be >= 1, got " + std::to_string(iterations);
-  if (!std::isfinite(time_budget_seconds) || time_budget_seconds < 0)
-    return "time_budget_seconds must be >= 0 and finite, got " + std::to_string(time_budget_seconds);
-  const std::pair<const char*, double> positive[] = {
-      {"position_lr", position_lr}, {"position_lr_final", position_lr_final}, {"feature_lr", feature_lr},
-      {"opacity_lr", opacity_lr}, {"scaling_lr", scaling_lr}, {"rotation_lr", rotation_lr},
-      {"sh_increase_interval", sh_increase_interval}, {"densification_interval", densification_interval},
-      {"opacity_reset_interval", opacity_reset_interval}, {"percent_dense", percent_dense},
-      {"max_world_size", max_world_size}, {"near_plane", near_plane}};
-  for (const auto& [name, value] : positive)
-    if (!std::isfinite(value) || value <= 0)
-      return std::string(name) + " must be positive and finite, got " + std::to_string(value);
-  const std::pair<const char*, double> non_negative[] = {{"densify_from", densify_from},
-                                                         {"densify_until", densify_until},
-                                                         {"densify_grad_threshold", densify_grad_threshold},
-                                                         {"min_opacity", min_opacity}};
-  for (const auto& [name, value] : non_negative)
-    if (!std::isfinite(value) || value < 0)
-      return std::string(name) + " must be >= 0 and finite, got " + std::to_string(value);
-  if (!std::isfinite(lambda_dssim) || lambda_dssim < 0 || lambda_dssim > 1)
-    return "lambda_dssim must be in [0, 1], got " + std::to_string(lambda_dssim);
+  if (std::string error = CheckRunLength(iterations, time_budget_seconds); !error.empty()) return error;
+  if (std::string error = CheckPositive({{"position_lr", position_lr},
+                                         {"position_lr_final", position_lr_final},
+                                         {"feature_lr", feature_lr},
+                                         {"opacity_lr", opacity_lr},
+                                         {"scaling_lr", scaling_lr},
+                                         {"rotation_lr", rotation_lr},
+                                         {"sh_increase_interval", sh_increase_interval},
+                                         {"densification_interval", densification_interval},
+                                         {"opacity_reset_interval", opacity_reset_interval},
+                                         {"percent_dense", percent_dense},
+                                         {"max_world_size", max_world_size},
+                                         {"near_plane", near_plane}});
+      !error.empty())
+    return error;
+  if (std::string error = CheckNonNegative({{"densify_from", densify_from},
+                                            {"densify_until", densify_until},
+                                            {"densify_grad_threshold", densify_grad_threshold},
+                                            {"min_opacity", min_opacity}});
+      !error.empty())
+    return error;
+  if (std::string error = CheckFraction("lambda_dssim", lambda_dssim); !error.empty()) return error;
   if (sh_degree < 0 || sh_degree > 3) return "sh_degree must be in 0..3, got " + std::to_string(sh_degree);
   if (min_densification_interval < 1)
     return "min_densification_interval must be >= 1, got " + std::to_string(min_densification_interval);
-  if (!std::isfinite(coarse_until) || coarse_until < 0 || coarse_until > 1)
-    return "coarse_until must be in [0, 1], got " + std::to_string(coarse_until);
+  if (std::string error = CheckFraction("coarse_until", coarse_until); !error.empty()) return error;
   if (coarse_factor < 2) return "coarse_factor must be >= 2, got " + std::to_string(coarse_factor);
   if (num_threads < 0) return "num_threads must be >= 0, got " + std::to_string(num_threads);
   return "";

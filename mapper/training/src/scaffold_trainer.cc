@@ -22,6 +22,10 @@ namespace ugs {
 namespace {
 
 using training_internal::AnchorStatistics;
+using training_internal::CheckFraction;
+using training_internal::CheckNonNegative;
+using training_internal::CheckPositive;
+using training_internal::CheckRunLength;
 using training_internal::Clock;
 using training_internal::kReferenceIterations;
 using training_internal::LearningRate;
@@ -273,28 +277,34 @@ class Trainer {
 }  // namespace
 
 std::string ScaffoldTrainOptions::Validate() const {
-  if (iterations < 1) return "iterations must be >= 1, got " + std::to_string(iterations);
-  if (!std::isfinite(time_budget_seconds) || time_budget_seconds < 0)
-    return "time_budget_seconds must be >= 0 and finite, got " + std::to_string(time_budget_seconds);
-  const std::pair<const char*, double> positive[] = {
-      {"offset_lr", offset_lr}, {"offset_lr_final", offset_lr_final}, {"feature_lr", feature_lr},
-      {"scaling_lr", scaling_lr}, {"mlp_opacity_lr", mlp_opacity_lr}, {"mlp_opacity_lr_final", mlp_opacity_lr_final},
-      {"mlp_cov_lr", mlp_cov_lr}, {"mlp_cov_lr_final", mlp_cov_lr_final}, {"mlp_color_lr", mlp_color_lr},
-      {"mlp_color_lr_final", mlp_color_lr_final}, {"mlp_featurebank_lr", mlp_featurebank_lr},
-      {"mlp_featurebank_lr_final", mlp_featurebank_lr_final}, {"appearance_lr", appearance_lr},
-      {"appearance_lr_final", appearance_lr_final}, {"near_plane", near_plane}};
-  for (const auto& [name, value] : positive)
-    if (!std::isfinite(value) || value <= 0)
-      return std::string(name) + " must be positive and finite, got " + std::to_string(value);
-  if (!std::isfinite(lambda_dssim) || lambda_dssim < 0 || lambda_dssim > 1)
-    return "lambda_dssim must be in [0, 1], got " + std::to_string(lambda_dssim);
-  const std::pair<const char*, double> non_negative[] = {
-      {"scale_regularisation", scale_regularisation}, {"start_stat", start_stat}, {"update_from", update_from},
-      {"update_until", update_until}, {"success_threshold", success_threshold},
-      {"densify_grad_threshold", densify_grad_threshold}, {"min_opacity", min_opacity}};
-  for (const auto& [name, value] : non_negative)
-    if (!std::isfinite(value) || value < 0)
-      return std::string(name) + " must be >= 0 and finite, got " + std::to_string(value);
+  if (std::string error = CheckRunLength(iterations, time_budget_seconds); !error.empty()) return error;
+  if (std::string error = CheckPositive({{"offset_lr", offset_lr},
+                                         {"offset_lr_final", offset_lr_final},
+                                         {"feature_lr", feature_lr},
+                                         {"scaling_lr", scaling_lr},
+                                         {"mlp_opacity_lr", mlp_opacity_lr},
+                                         {"mlp_opacity_lr_final", mlp_opacity_lr_final},
+                                         {"mlp_cov_lr", mlp_cov_lr},
+                                         {"mlp_cov_lr_final", mlp_cov_lr_final},
+                                         {"mlp_color_lr", mlp_color_lr},
+                                         {"mlp_color_lr_final", mlp_color_lr_final},
+                                         {"mlp_featurebank_lr", mlp_featurebank_lr},
+                                         {"mlp_featurebank_lr_final", mlp_featurebank_lr_final},
+                                         {"appearance_lr", appearance_lr},
+                                         {"appearance_lr_final", appearance_lr_final},
+                                         {"near_plane", near_plane}});
+      !error.empty())
+    return error;
+  if (std::string error = CheckFraction("lambda_dssim", lambda_dssim); !error.empty()) return error;
+  if (std::string error = CheckNonNegative({{"scale_regularisation", scale_regularisation},
+                                            {"start_stat", start_stat},
+                                            {"update_from", update_from},
+                                            {"update_until", update_until},
+                                            {"success_threshold", success_threshold},
+                                            {"densify_grad_threshold", densify_grad_threshold},
+                                            {"min_opacity", min_opacity}});
+      !error.empty())
+    return error;
   if (update_interval < 0) return "update_interval must be >= 0 (0: scaled), got " + std::to_string(update_interval);
   if (min_update_interval < 1) return "min_update_interval must be >= 1, got " + std::to_string(min_update_interval);
   if (update_depth < 0 || update_init_factor < 1 || update_hierarchy_factor < 2)
@@ -302,8 +312,7 @@ std::string ScaffoldTrainOptions::Validate() const {
            std::to_string(update_depth) + ", " + std::to_string(update_init_factor) + ", " +
            std::to_string(update_hierarchy_factor);
   if (!std::isfinite(max_log_scale)) return "max_log_scale must be finite";
-  if (!std::isfinite(coarse_until) || coarse_until < 0 || coarse_until > 1)
-    return "coarse_until must be in [0, 1], got " + std::to_string(coarse_until);
+  if (std::string error = CheckFraction("coarse_until", coarse_until); !error.empty()) return error;
   if (coarse_factor < 2) return "coarse_factor must be >= 2, got " + std::to_string(coarse_factor);
   if (num_threads < 0) return "num_threads must be >= 0, got " + std::to_string(num_threads);
   return "";

@@ -5,6 +5,7 @@
 #include <climits>
 #include <cstdint>
 #include <stdexcept>
+#include <string>
 
 namespace ugs::training_internal {
 
@@ -12,6 +13,33 @@ double LearningRate(double lr0, double lr1, double p) {
   if (lr0 == 0 && lr1 == 0) return 0;
   p = std::clamp(p, 0.0, 1.0);
   return std::exp((1.0 - p) * std::log(lr0) + p * std::log(lr1));
+}
+
+std::string CheckRunLength(int iterations, double time_budget_seconds) {
+  if (iterations < 1) return "iterations must be >= 1, got " + std::to_string(iterations);
+  if (!std::isfinite(time_budget_seconds) || time_budget_seconds < 0)
+    return "time_budget_seconds must be >= 0 and finite, got " + std::to_string(time_budget_seconds);
+  return "";
+}
+
+std::string CheckPositive(std::initializer_list<NamedValue> values) {
+  for (const auto& [name, value] : values)
+    if (!std::isfinite(value) || value <= 0)
+      return std::string(name) + " must be positive and finite, got " + std::to_string(value);
+  return "";
+}
+
+std::string CheckNonNegative(std::initializer_list<NamedValue> values) {
+  for (const auto& [name, value] : values)
+    if (!std::isfinite(value) || value < 0)
+      return std::string(name) + " must be >= 0 and finite, got " + std::to_string(value);
+  return "";
+}
+
+std::string CheckFraction(const char* name, double value) {
+  if (!std::isfinite(value) || value < 0 || value > 1)
+    return std::string(name) + " must be in [0, 1], got " + std::to_string(value);
+  return "";
 }
 
 double Psnr(const std::vector<float>& a, const std::vector<float>& b) {

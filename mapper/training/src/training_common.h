@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <initializer_list>
 #include <utility>
 #include <string>
 #include <vector>
@@ -22,6 +23,14 @@ using Clock = std::chrono::steady_clock;
 inline double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
+
+// Option checks both trainers' Validate share: "" or a sentence naming the
+// first offending option and its value.
+using NamedValue = std::pair<const char*, double>;
+std::string CheckRunLength(int iterations, double time_budget_seconds);
+std::string CheckPositive(std::initializer_list<NamedValue> values);     // finite, > 0
+std::string CheckNonNegative(std::initializer_list<NamedValue> values);  // finite, >= 0
+std::string CheckFraction(const char* name, double value);               // finite, in [0, 1]
 
 // The length of the reference schedules (Scaffold-GS's and INRIA's).
 inline constexpr double kReferenceIterations = 30000;
