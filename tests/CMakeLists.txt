@@ -76,7 +76,7 @@ ugs_test_executable(localize_tests
 
 ugs_test_executable(training_tests
   SOURCES training/anchor_adjust_test.cc training/trainer_test.cc training/training_photos_test.cc
-          training/train_command_test.cc training/train_state_test.cc
+          training/train_command_test.cc training/train_state_test.cc training/built_map_evidence_test.cc
   LINK ugs_training ugs_mapper ugs_render_internal nlohmann_json::nlohmann_json TBB::tbb)
 target_include_directories(training_tests PRIVATE ${CMAKE_SOURCE_DIR}/mapper/training/src)
 

@@ -15,6 +15,12 @@ add_library(ugs_bench_scaffold_models STATIC synthetic_scaffold.cc
 target_include_directories(ugs_bench_scaffold_models PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_link_libraries(ugs_bench_scaffold_models PUBLIC ugs_render ugs_formats PRIVATE ugs_render_internal)
 
+# Scaffold-GS maps trained from renders of the built-in scene, for the benches
+# that measure trained maps.
+add_library(ugs_bench_scene_training STATIC scene_training.cc)
+target_link_libraries(ugs_bench_scene_training PUBLIC ugs_training ugs_mapper ugs_formats
+                                               PRIVATE ugs_triangulation ugs_render)
+
 # The render bench measures against the tests' reference renderer.
 ugs_tool(ugs-bench-render bench_render.cc ugs_render ugs_mapper ugs_formats)
 target_sources(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests/render_support/reference_renderer.cc)
@@ -27,8 +33,8 @@ ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffo
 ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
 ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats)
 ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)
-ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_training ugs_triangulation ugs_eval)
+ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval)
 ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)
-ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_mapper ugs_render ugs_formats)
+ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_mapper ugs_render ugs_formats ugs_bench_scene_training)
 ugs_tool(ugs-bench-triangulation bench_triangulation.cc ugs_triangulation ugs_formats ${OpenCV_LIBS})
 ugs_tool(ugs-bench-train bench_train.cc ugs_training ugs_formats ugs_render ${OpenCV_LIBS})

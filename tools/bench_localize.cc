@@ -25,6 +25,7 @@
 #include <sstream>
 
 #include "bench_util.h"
+#include "scene_training.h"
 #include "ugs/eval/pose_eval.h"
 #include "ugs/eval/prior_catalog.h"
 #include "ugs/eval/prior_errors.h"
@@ -33,13 +34,8 @@
 #include "ugs/gradients/fisher.h"
 #include "ugs/gradients/scaffold_fisher.h"
 #include "ugs/mapper/bake.h"
-#include "ugs/mapper/counter_random.h"
 #include "ugs/mapper/scaffold_distill.h"
 #include "ugs/render/rasterizer.h"
-#include "ugs/training/scaffold_init.h"
-#include "ugs/training/scaffold_trainer.h"
-#include "ugs/training/view_metrics.h"
-#include "ugs/triangulation/triangulation.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/render/view_gaussians.h"
 
@@ -150,66 +146,21 @@ ugs::UncertaintyMap BakedScaffoldMap(const ugs::SynthScene& scene, const ugs::Sy
   return map;
 }
 
-// The clean map rendered at the views, as training photos.
-std::vector<ugs::TrainingPhoto> Photos(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
-                                       const std::vector<ugs::PosedImage>& views) {
-  std::vector<ugs::TrainingPhoto> photos;
-  ugs::Renderer renderer;
-  ugs::RenderResult result;
-  for (const ugs::PosedImage& view : views) {
-    renderer.Render(scene.clean, view.camera, view.cam_from_world, ugs::SynthRenderOptions(scene_options), {},
-                    &result);
-    ugs::TrainingPhoto photo;
-    photo.name = view.name;
-    photo.camera = view.camera;
-    photo.cam_from_world = view.cam_from_world;
-    photo.rgb = ugs::Image(view.camera.width, view.camera.height, 3);
-    for (std::size_t e = 0; e < result.rgb.size(); ++e) photo.rgb.data[e] = std::clamp(result.rgb[e], 0.0f, 1.0f);
-    photos.push_back(std::move(photo));
-  }
-  return photos;
-}
-
-// A Scaffold-GS map trained as `ugs-map train` trains one, from the scene's
-// training photos (renders of its clean map), initial points triangulated
-// from them; then baked as the distilled one.
-// random_points > 0 adds that many points uniform in the room to the
-// triangulated ones (as `ugs-map train --init random` draws them in the
-// cameras' ball): regions that too few photos see to triangulate then still
-// get anchors, which training can only constrain as well as those photos do.
+// A Scaffold-GS map trained from the scene's training photos (renders of its
+// clean map, tools/scene_training.h), then baked as the distilled one.
 ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
                                        const std::vector<ugs::PosedImage>& views, const ugs::BakeOptions& bake,
                                        int threads, int iterations, int random_points, uint64_t seed) {
-  auto t0 = Clock::now();
-  const std::vector<ugs::TrainingPhoto> photos = Photos(scene, scene_options, scene.training_views.images);
-  std::vector<ugs::TriangulationView> triangulation_views;
-  for (const ugs::TrainingPhoto& p : photos)
-    triangulation_views.push_back({&p.rgb, nullptr, p.camera, p.cam_from_world});
-  ugs::TriangulationOptions triangulation;
-  triangulation.num_threads = threads;
-  ugs::TriangulatedPoints points = ugs::TriangulatePoints(triangulation_views, triangulation);
-  const std::size_t num_triangulated = points.points_in_world.size();
-  const ugs::CounterRandom random = ugs::CounterRandom(seed).Key({0x726e64});
-  for (int i = 0; i < random_points; ++i) {
-    const Eigen::Vector3d u(random.Uniform(3 * i), random.Uniform(3 * i + 1), random.Uniform(3 * i + 2));
-    points.points_in_world.push_back(scene.room.min + u.cwiseProduct(scene.room.max - scene.room.min));
-  }
-  ugs::ScaffoldInitOptions init;
-  init.config.voxel_size = 0;
-  ugs::ScaffoldInitSummary init_summary;
+  ugs::bench::SceneTrainingOptions training;
+  training.iterations = iterations;
+  training.random_points = random_points;
+  training.random_points_seed = seed;
+  training.num_threads = threads;
+  ugs::bench::SceneTrainingReport report;
   ugs::UncertaintyMap map;
-  map.model = ugs::InitialScaffoldModel(points.points_in_world, init, static_cast<int>(photos.size()), &init_summary);
-  ugs::ScaffoldTrainOptions train;
-  train.iterations = iterations;
-  train.num_threads = threads;
-  ugs::TrainSummary summary;
-  ugs::TrainScaffold(photos, train, &std::get<ugs::ScaffoldGsModel>(map.model), &summary);
-  const ugs::ViewMetrics held_out =
-      ugs::EvaluateViews(map.model, Photos(scene, scene_options, scene.query_views.images), train.near_plane);
-  std::printf("train: %zu triangulated + %d random points -> %zu anchors (voxel %.3f m), %d iterations -> %zu "
-              "anchors, %.1f s; query photos: %.1f dB, SSIM %.3f\n",
-              num_triangulated, random_points, init_summary.num_anchors, init_summary.voxel_size, summary.iterations,
-              summary.final_elements, Seconds(t0), held_out.mean_psnr, held_out.mean_ssim);
+  map.model = ugs::bench::TrainOnSceneRenders(scene, scene_options, scene.training_views.images, training, &report);
+  std::printf("%d random points added; ", random_points);
+  ugs::bench::PrintSceneTrainingReport(report);
   BakeScaffold(scene, views, bake, threads, &map);
   return map;
 }

@@ -18,8 +18,10 @@
 
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/image.h"
+#include "ugs/formats/map_file.h"
 #include "ugs/mapper/uncertainty_evidence.h"
 #include "ugs/render/render_output.h"
+#include "scene_training.h"
 
 namespace {
 
@@ -165,6 +167,31 @@ int main(int argc, char** argv) {
   app.add_option("--figures", figures, "Write the figure PNGs into this folder");
   app.add_option("--write-cameras", cameras_out, "Write the baked training views as transforms.json here");
   app.add_option("--threads", threads, "Threads (0: all cores)");
+  std::string model = "clean", train_views = "all";
+  ugs::bench::SceneTrainingOptions training;
+  app.add_option("--model", model,
+                 "The map measured: clean (the scene's own Gaussians) or trained (a Scaffold-GS map trained from "
+                 "renders of the scene, as ugs-map train trains one)")
+      ->check(CLI::IsMember({"clean", "trained"}))
+      ->capture_default_str();
+  app.add_option("--train-views", train_views,
+                 "--model trained: train on all training views, or on the baked ones only (the region then "
+                 "trained from its one or two grazing views too)")
+      ->check(CLI::IsMember({"all", "baked"}))
+      ->capture_default_str();
+  app.add_option("--train-iterations", training.iterations, "--model trained: iterations")->capture_default_str();
+  app.add_option("--train-random-points", training.random_points,
+                 "--model trained: points uniform in the room added to the triangulated ones")
+      ->capture_default_str();
+  double min_region = -1;
+  app.add_option("--min-region-fraction", min_region,
+                 "Evaluate a view when the region covers at least this fraction of it (default 0.02; --model "
+                 "trained 0.005: its neural Gaussians that no baked view informs leave many pixels out)");
+  std::string map_in, map_out;
+  app.add_option("--map", map_in,
+                 "--model trained: measure this Scaffold-GS map file (one --save-map wrote for the same scene "
+                 "options) instead of training");
+  app.add_option("--save-map", map_out, "--model trained: also write the trained map to this file (.vdb)");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -184,13 +211,45 @@ int main(int argc, char** argv) {
     if (grazing > 0) options.grazing_degrees = grazing;
     if (max_grazing > 0) options.max_grazing_views = max_grazing;
     options.mean_block = mean_block;
+    if (min_region < 0 && model == "trained") min_region = 0.005;
+    if (min_region >= 0) options.min_region_fraction = min_region;
     options.control = !no_control;
     options.num_threads = threads;
     options.scene.num_threads = threads;
+    if (model == "trained") {
+      training.num_threads = threads;
+      options.build_map = [&](const ugs::SynthScene& scene, const std::vector<int>& baked) {
+        if (!map_in.empty()) {
+          ugs::UncertaintyMap read = ugs::ReadMapFile(map_in);
+          auto* scaffold = std::get_if<ugs::ScaffoldGsModel>(&read.model);
+          if (!scaffold) throw std::invalid_argument(map_in + ": --map needs a Scaffold-GS map");
+          std::printf("map measured: %s\n", map_in.c_str());
+          return std::move(*scaffold);
+        }
+        std::vector<ugs::PosedImage> views;
+        if (train_views == "baked")
+          for (int v : baked) views.push_back(scene.training_views.images[v]);
+        else
+          views = scene.training_views.images;
+        ugs::bench::SceneTrainingReport report;
+        ugs::ScaffoldGsModel map = ugs::bench::TrainOnSceneRenders(scene, options.scene, views, training, &report);
+        std::printf("trained on %zu views (%s); %d random points added; ", views.size(), train_views.c_str(),
+                    training.random_points);
+        ugs::bench::PrintSceneTrainingReport(report);
+        if (!map_out.empty()) {
+          ugs::UncertaintyMap written;
+          written.model = map;
+          ugs::WriteMapFile(map_out, written);
+        }
+        return map;
+      };
+    } else if (!map_in.empty() || !map_out.empty()) {
+      throw std::invalid_argument("--map and --save-map go with --model trained");
+    }
     const ugs::UncertaintyEvidence evidence =
         ugs::RunUncertaintyEvidence(options, [](const std::string& line) { std::cerr << line << "\n"; });
     std::cout << ugs::DescribeUncertaintyEvidence(options, evidence) << std::endl;
-    if (!figures.empty()) WriteFigures(figures, "uncertainty_" + options.region.name, figure_view, options, evidence);
+    if (!figures.empty()) WriteFigures(figures, "uncertainty_" + options.region.name + (model == "trained" ? "_trained" : ""), figure_view, options, evidence);
     if (!cameras_out.empty()) {
       const std::filesystem::path parent = std::filesystem::path(cameras_out).parent_path();
       if (!parent.empty()) std::filesystem::create_directories(parent);

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
+#include <unordered_map>
 
 #include "ugs/mapper/bake.h"
 #include "ugs/gradients/fisher.h"
@@ -17,7 +18,9 @@
 #include "ugs/render/projection.h"
 #include "ugs/gradients/projection_jacobian.h"
 #include "ugs/gradients/rasterizer_backward.h"
+#include "ugs/gradients/scaffold_fisher.h"
 #include "ugs/render/uncertainty_render.h"
+#include "ugs/render/view_gaussians.h"
 
 namespace ugs {
 namespace {
@@ -140,6 +143,99 @@ std::vector<float> BakeValues(const GaussianCloud& cloud, const std::vector<Pose
   std::vector<float> uncertainty, information;
   ReduceFisher(fisher, options.parameter_groups, options.lambda, &uncertainty, &information);
   return uncertainty;
+}
+
+// Step 3 for a Scaffold-GS map, what ugs-map bake computes for one: u per
+// neural Gaussian over the offsets and features; *uninformed marks those
+// whose offset has no information.
+std::vector<float> BakeScaffoldValues(const ScaffoldGsModel& model, const std::vector<PosedImage>& views,
+                                      const UncertaintyEvidenceOptions& options,
+                                      std::vector<std::uint8_t>* uninformed) {
+  ScaffoldFisherOptions fisher_options;
+  fisher_options.output = ParseFisherOutput(options.output);
+  fisher_options.render.near_plane = options.scene.visibility.near_plane;
+  fisher_options.decode = DecodeOptionsFor(fisher_options.render);
+  const ScaffoldFisherDiagonal fisher = AccumulateScaffoldFisher(model, views, fisher_options);
+  std::vector<float> uncertainty, information;
+  ReduceScaffoldFisher(fisher, options.scaffold_parameter_groups, options.lambda, &uncertainty, &information);
+  if (uninformed) {
+    uninformed->assign(model.num_neural_gaussians(), 0);
+    for (std::size_t e = 0; e < uninformed->size(); ++e)
+      (*uninformed)[e] = !(fisher.offsets[3 * e] > 0 || fisher.offsets[3 * e + 1] > 0 || fisher.offsets[3 * e + 2] > 0);
+  }
+  return uncertainty;
+}
+
+// The centre of neural Gaussian e: anchor + offset * exp(scaling[0:3]), as
+// the decoder places it.
+Eigen::Vector3d NeuralGaussianCentre(const ScaffoldGsModel& model, std::size_t e) {
+  const std::size_t a = e / model.config.n_offsets;
+  Eigen::Vector3d x;
+  for (int c = 0; c < 3; ++c)
+    x[c] = model.anchors[3 * a + c] + double(model.offsets[3 * e + c]) * std::exp(double(model.scalings[6 * a + c]));
+  return x;
+}
+
+// Exact nearest neighbour among a cloud's means within a radius, over a hash
+// grid of that cell size (27 cells per query).
+class NearestMean {
+ public:
+  NearestMean(const GaussianCloud& cloud, double radius) : cloud_(cloud), radius_(radius) {
+    for (std::size_t i = 0; i < cloud.size(); ++i) cells_[Key(Cell(MeanOf(cloud, i)))].push_back(i);
+  }
+  // The index of the nearest mean within the radius, or -1.
+  long Find(const Eigen::Vector3d& x) const {
+    const Eigen::Vector3i c = Cell(x);
+    long best = -1;
+    double best_d2 = radius_ * radius_;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const auto it = cells_.find(Key(c + Eigen::Vector3i(dx, dy, dz)));
+          if (it == cells_.end()) continue;
+          for (std::size_t i : it->second) {
+            const double d2 = (MeanOf(cloud_, i) - x).squaredNorm();
+            // Ties go to the lower index: the same answer whatever the order.
+            if (d2 < best_d2 || (d2 == best_d2 && best >= 0 && long(i) < best)) {
+              best_d2 = d2;
+              best = long(i);
+            }
+          }
+        }
+    return best;
+  }
+
+ private:
+  Eigen::Vector3i Cell(const Eigen::Vector3d& x) const { return (x / radius_).array().floor().cast<int>(); }
+  static std::uint64_t Key(const Eigen::Vector3i& c) {
+    const auto u = [](int v) { return std::uint64_t(std::uint32_t(v + (1 << 20))) & 0x1fffff; };
+    return u(c.x()) | u(c.y()) << 21 | u(c.z()) << 42;
+  }
+  const GaussianCloud& cloud_;
+  double radius_;
+  std::unordered_map<std::uint64_t, std::vector<std::size_t>> cells_;
+};
+
+// Step 2 for a built map: each neural Gaussian takes the class of the clean
+// Gaussian nearest its centre (the surface it sits on), when within
+// surface_distance; a region or well-seen one no baked view informs is
+// counted with the others of its side (its u is 1 / lambda: not a measure
+// of the surface).
+std::vector<EvidenceClass> ClassifyNeuralGaussians(const ScaffoldGsModel& model, const SynthScene& scene,
+                                                   const std::vector<EvidenceClass>& clean_classes,
+                                                   const std::vector<std::uint8_t>& uninformed,
+                                                   const UncertaintyEvidenceOptions& options) {
+  const NearestMean nearest(scene.clean, options.surface_distance);
+  std::vector<EvidenceClass> classes(model.num_neural_gaussians(), EvidenceClass::kOther);
+  for (std::size_t e = 0; e < classes.size(); ++e) {
+    const long i = nearest.Find(NeuralGaussianCentre(model, e));
+    if (i < 0) continue;
+    EvidenceClass c = clean_classes[i];
+    if (uninformed[e]) c = c == EvidenceClass::kRegion ? EvidenceClass::kRegionOther
+                         : c == EvidenceClass::kWellSeen ? EvidenceClass::kOther : c;
+    classes[e] = c;
+  }
+  return classes;
 }
 
 // Mean of values over the Gaussians of two classes.
@@ -275,20 +371,41 @@ UncertaintyEvidence Run(const UncertaintyEvidenceOptions& options, const std::fu
     throw std::runtime_error("uncertainty evidence: region " + options.region.name + " holds no Gaussian");
   ChooseViews(scene, seen, members, options, &evidence);
   ClassifyGaussians(seen, in_region, options, &evidence);
+  evidence.uninformed.resize(scene.clean.size());
+  for (std::size_t i = 0; i < scene.clean.size(); ++i) evidence.uninformed[i] = evidence.baked_view_counts[i] == 0;
   evidence.scene_seconds = SecondsSince(start);
 
-  start = Clock::now();
-  say("baking over " + std::to_string(evidence.baked_views.size()) + " training views");
   std::vector<PosedImage> baked;
   for (int v : evidence.baked_views) baked.push_back(scene.training_views.images[v]);
   baked = FisherViews(baked, options.fisher_width);
-  const FisherOptions fisher_options = BakeFisherOptions(options);
-  evidence.uncertainty = BakeValues(scene.clean, baked, options);
+  if (options.build_map) {
+    start = Clock::now();
+    say("building the map measured");
+    evidence.built_map = options.build_map(scene, evidence.baked_views);
+    if (std::string error = evidence.built_map->Validate(); !error.empty())
+      throw std::runtime_error("uncertainty evidence: the map built: " + error);
+    evidence.map_seconds = SecondsSince(start);
+  }
+  start = Clock::now();
+  say("baking over " + std::to_string(evidence.baked_views.size()) + " training views");
+  const auto bake = [&](const std::vector<PosedImage>& views, std::vector<std::uint8_t>* uninformed) {
+    return evidence.built_map ? BakeScaffoldValues(*evidence.built_map, views, options, uninformed)
+                              : BakeValues(scene.clean, views, options);
+  };
+  evidence.uncertainty = bake(baked, &evidence.uninformed);
+  if (evidence.built_map) {
+    evidence.classes =
+        ClassifyNeuralGaussians(*evidence.built_map, scene, evidence.classes, evidence.uninformed, options);
+    for (std::size_t e = 0; e < evidence.classes.size(); ++e) {
+      evidence.map_region_elements += evidence.classes[e] == EvidenceClass::kRegion;
+      evidence.map_well_seen_elements += evidence.classes[e] == EvidenceClass::kWellSeen;
+      evidence.map_uninformed_elements += evidence.uninformed[e];
+    }
+  }
   ClassMeans(evidence.classes, evidence.uncertainty, &evidence.region_u, &evidence.well_seen_u);
   if (options.control) {
     say("control: baking over all " + std::to_string(scene.training_views.images.size()) + " training views");
-    evidence.control_uncertainty =
-        BakeValues(scene.clean, FisherViews(scene.training_views.images, options.fisher_width), options);
+    evidence.control_uncertainty = bake(FisherViews(scene.training_views.images, options.fisher_width), nullptr);
     ClassMeans(evidence.classes, evidence.control_uncertainty, &evidence.control_region_u,
                &evidence.control_well_seen_u);
   }
@@ -297,6 +414,7 @@ UncertaintyEvidence Run(const UncertaintyEvidenceOptions& options, const std::fu
   if (options.mean_block) {
     start = Clock::now();
     say("full mean blocks of the Fisher information");
+    const FisherOptions fisher_options = BakeFisherOptions(options);
     ClassMeans(evidence.classes,
                MeanBlockTrace(scene.clean, baked, fisher_options.output, options.lambda, fisher_options.render),
                &evidence.region_block_u, &evidence.well_seen_block_u);
@@ -305,12 +423,15 @@ UncertaintyEvidence Run(const UncertaintyEvidenceOptions& options, const std::fu
 
   start = Clock::now();
   say("rendering U from the views that see the region and are not baked");
+  EvidenceView best;  // the most region pixels, for the error below
   const auto evaluate = [&](const std::string& set, int index, const PosedImage& view) {
     EvidenceView figures;
     figures.set = set;
     figures.index = index;
     const EvidenceRender rendered = RenderEvidenceView(evidence, view, options);
-    if (!EvaluateView(rendered, options, &figures)) return;
+    const bool qualifies = EvaluateView(rendered, options, &figures);
+    if (figures.region_pixels >= best.region_pixels) best = figures;
+    if (!qualifies) return;
     if (options.control) {
       const EvidenceRender control = RenderEvidenceView(evidence, view, options, /*control=*/true);
       MeanOverLabels(rendered.label, control.paper, &figures.control_region_paper, &figures.control_well_seen_paper);
@@ -320,9 +441,15 @@ UncertaintyEvidence Run(const UncertaintyEvidenceOptions& options, const std::fu
   for (int v : evidence.dropped_views) evaluate("training", v, scene.training_views.images[v]);
   for (std::size_t q = 0; q < scene.query_views.images.size(); ++q)
     evaluate("query", int(q), scene.query_views.images[q]);
-  if (evidence.views.empty())
-    throw std::runtime_error("uncertainty evidence: no view shows both region " + options.region.name +
-                             " and well-seen surfaces");
+  if (evidence.views.empty()) {
+    std::ostringstream why;
+    why << "uncertainty evidence: no view shows both region " << options.region.name
+        << " and well-seen surfaces (at least " << 100 * options.min_region_fraction << "% and "
+        << 100 * options.min_well_seen_fraction << "% of its pixels); the most region pixels: " << best.set << " view "
+        << best.index << ", region " << best.region_pixels << ", well seen " << best.well_seen_pixels
+        << ", left out " << best.excluded_pixels << " px";
+    throw std::runtime_error(why.str());
+  }
   PoolViews(&evidence);
   evidence.render_seconds = SecondsSince(start);
   return evidence;
@@ -370,6 +497,12 @@ std::string UncertaintyEvidenceOptions::Validate() const {
   if (!(min_well_seen_fraction >= 0 && min_well_seen_fraction < 1))
     return Invalid("min_well_seen_fraction", "in [0, 1)", min_well_seen_fraction);
   if (num_threads < 0) return Invalid("num_threads", ">= 0", num_threads);
+  if (!(surface_distance > 0 && std::isfinite(surface_distance)))
+    return Invalid("surface_distance", "positive and finite", surface_distance);
+  if (build_map && mean_block)
+    return "UncertaintyEvidenceOptions.mean_block needs the clean cloud's means: it cannot go with build_map.";
+  if (build_map && scaffold_parameter_groups.empty())
+    return "UncertaintyEvidenceOptions.scaffold_parameter_groups must name at least one group.";
   if (!(lambda > 0 && std::isfinite(lambda))) return Invalid("lambda", "positive and finite", lambda);
   if (parameter_groups.empty()) return "UncertaintyEvidenceOptions.parameter_groups must name at least one group.";
   try {
@@ -396,24 +529,35 @@ UncertaintyEvidence RunUncertaintyEvidence(const UncertaintyEvidenceOptions& opt
 
 EvidenceRender RenderEvidenceView(const UncertaintyEvidence& evidence, const PosedImage& view,
                                   const UncertaintyEvidenceOptions& options, bool control) {
-  const GaussianCloud& cloud = evidence.scene.clean;
   if (control && evidence.control_uncertainty.empty())
     throw std::invalid_argument("RenderEvidenceView: the experiment ran without its control");
+  const RenderOptions render_options = SynthRenderOptions(options.scene);
+  // The Gaussians the map shows this view: the clean cloud as it is, a
+  // built Scaffold-GS map decoded for the view (element(i) its neural
+  // Gaussian).
+  ViewGaussians gaussians;
+  if (evidence.built_map)
+    gaussians.Update(*evidence.built_map, view.camera, view.cam_from_world, DecodeOptionsFor(render_options));
+  const GaussianCloud& cloud = evidence.built_map ? gaussians.cloud() : evidence.scene.clean;
+  const auto element = [&](std::size_t i) { return evidence.built_map ? gaussians.element(i) : i; };
+  std::vector<float> values;
+  const std::vector<float>& per_element = control ? evidence.control_uncertainty : evidence.uncertainty;
+  if (evidence.built_map) gaussians.Gather(per_element, &values);
   const std::vector<float> weighted =
-      DepthWeightedValues(cloud, control ? evidence.control_uncertainty : evidence.uncertainty, view.cam_from_world);
+      DepthWeightedValues(cloud, evidence.built_map ? values : per_element, view.cam_from_world);
   // Channel 0 is RenderWithUncertainty's; then the indicators of the region,
-  // the well-seen Gaussians and those no baked view sees.
+  // the well-seen Gaussians and those no baked view informs.
   constexpr int kChannels = 4;
   std::vector<float> extra(kChannels * cloud.size());
   for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const std::size_t e = element(i);
     extra[kChannels * i] = weighted[i];
-    extra[kChannels * i + 1] = evidence.classes[i] == EvidenceClass::kRegion;
-    extra[kChannels * i + 2] = evidence.classes[i] == EvidenceClass::kWellSeen;
-    extra[kChannels * i + 3] = evidence.baked_view_counts[i] == 0;
+    extra[kChannels * i + 1] = evidence.classes[e] == EvidenceClass::kRegion;
+    extra[kChannels * i + 2] = evidence.classes[e] == EvidenceClass::kWellSeen;
+    extra[kChannels * i + 3] = evidence.uninformed[e];
   }
   EvidenceRender out;
-  out.render = Render(cloud, view.camera, view.cam_from_world, SynthRenderOptions(options.scene),
-                      ExtraChannels{kChannels, extra.data()});
+  out.render = Render(cloud, view.camera, view.cam_from_world, render_options, ExtraChannels{kChannels, extra.data()});
   out.paper = CompositeUncertainty(out.render, 0, UncertaintyComposite::kPaperEq7);
   out.released = CompositeUncertainty(out.render, 0, UncertaintyComposite::kReleasedCode);
   const std::size_t pixels = out.paper.size();
@@ -423,7 +567,7 @@ EvidenceRender RenderEvidenceView(const UncertaintyEvidence& evidence, const Pos
     if (out.render.n_contrib[p] == 0) continue;
     const float* e = &out.render.extra[kChannels * p];
     const std::uint8_t label = e[1] >= threshold ? kLabelRegion : e[2] >= threshold ? kLabelWellSeen : kLabelNone;
-    // A Gaussian no baked view sees has no information: u = 1 / lambda per
+    // A Gaussian no baked view informs: u = 1 / lambda per
     // parameter, 1e8 times a well-seen one's, so any weight of it decides
     // the pixel's U. Such pixels are neither poorly nor well seen.
     out.label[p] = label != kLabelNone && e[3] > 0.0f ? kLabelExcluded : label;
@@ -456,9 +600,24 @@ std::string DescribeUncertaintyEvidence(const UncertaintyEvidenceOptions& option
                 evidence.rest_well_seen, evidence.rest_seen, 100.0 * evidence.rest_well_seen / evidence.rest_seen,
                 scene.training_views.images.size(), 100.0 * evidence.rest_well_seen_all_views / evidence.rest_seen);
   out << line;
-  std::snprintf(line, sizeof(line), "per Gaussian (%s, %s output): mean u region %.4g, well seen %.4g, ratio %.2f\n",
-                "trace of the damped inverse diagonal over the mean", options.output.c_str(), evidence.region_u,
-                evidence.well_seen_u, evidence.GaussianRatio());
+  const std::vector<std::string>& groups =
+      evidence.built_map ? options.scaffold_parameter_groups : options.parameter_groups;
+  std::string group_list;
+  for (const std::string& g : groups) group_list += (group_list.empty() ? "" : ",") + g;
+  if (evidence.built_map) {
+    const ScaffoldGsModel& map = *evidence.built_map;
+    std::snprintf(line, sizeof(line),
+                  "map measured: Scaffold-GS, %zu anchors x %d offsets (built in %.1f s); neural Gaussians on the "
+                  "region's surface %zu, on well-seen surfaces %zu, no baked view informs %zu of %zu\n",
+                  map.num_anchors(), map.config.n_offsets, evidence.map_seconds, evidence.map_region_elements,
+                  evidence.map_well_seen_elements, evidence.map_uninformed_elements, map.num_neural_gaussians());
+    out << line;
+  }
+  std::snprintf(line, sizeof(line),
+                "per %s (sum of the damped inverse diagonal over %s, %s output): mean u region %.4g, well seen "
+                "%.4g, ratio %.2f\n",
+                evidence.built_map ? "neural Gaussian" : "Gaussian", group_list.c_str(), options.output.c_str(),
+                evidence.region_u, evidence.well_seen_u, evidence.GaussianRatio());
   out << line;
   if (options.control) {
     std::snprintf(line, sizeof(line), "  control, baked over all %zu views: region %.4g, well seen %.4g, ratio %.2f\n",
@@ -496,8 +655,8 @@ std::string DescribeUncertaintyEvidence(const UncertaintyEvidenceOptions& option
                   view.region_released, view.well_seen_released);
     out << line;
   }
-  std::snprintf(line, sizeof(line), "time: scene %.1f s, bake %.1f s, block %.1f s, renders %.1f s",
-                evidence.scene_seconds, evidence.bake_seconds, evidence.block_seconds, evidence.render_seconds);
+  std::snprintf(line, sizeof(line), "time: scene %.1f s, map %.1f s, bake %.1f s, block %.1f s, renders %.1f s",
+                evidence.scene_seconds, evidence.map_seconds, evidence.bake_seconds, evidence.block_seconds, evidence.render_seconds);
   out << line;
   return out.str();
 }

@@ -24,14 +24,22 @@
 // Figures: mean u per Gaussian, and mean rendered U per pixel, over the
 // region's Gaussians seen by 1-2 baked views and over the Gaussians outside
 // it seen by at least well_seen_views baked views.
+//
+// With build_map the experiment measures another map of the same scene (a
+// Scaffold-GS model trained from the scene's photos): steps 1-2 as above on
+// the clean cloud; the map's neural Gaussians take the class of the surface
+// they sit on (the nearest clean Gaussian); steps 3-5 on the map, baked with
+// the Scaffold-GS Fisher as ugs-map bake bakes it.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "ugs/formats/scaffold_gs.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/render/rasterizer.h"
 
@@ -69,6 +77,19 @@ struct UncertaintyEvidenceOptions {
   double min_well_seen_fraction = 0.05;
   int num_threads = 0;  // 0: TBB's default
 
+  // The map measured. Unset: the scene's clean cloud. Set: the Scaffold-GS
+  // model it returns, called after step 2 with the scene and the baked views
+  // (indices into scene.training_views), e.g. a map trained from the scene's
+  // photos (ugs-uncertainty-evidence --model trained). The mapper cannot
+  // train (the trainer builds on it), so the caller supplies the map.
+  std::function<ScaffoldGsModel(const SynthScene& scene, const std::vector<int>& baked_views)> build_map;
+  // With build_map: a neural Gaussian lies on the surface of the clean
+  // Gaussian nearest its centre when that is within this distance (m), and
+  // takes its class; farther (a floater) it is kOther.
+  double surface_distance = 0.05;
+  // With build_map: the Scaffold-GS bake's groups (ugs-map bake's default).
+  std::vector<std::string> scaffold_parameter_groups = {"offset", "feature"};
+
   // Empty when valid; otherwise a sentence naming the field and value.
   std::string Validate() const;
 
@@ -78,7 +99,7 @@ struct UncertaintyEvidenceOptions {
   static UncertaintyEvidenceOptions Small();
 };
 
-// Per clean Gaussian, for the labels and the figures.
+// Per element of the map measured, for the labels and the figures.
 enum class EvidenceClass : std::uint8_t {
   kRegion,        // inside the region, seen by 1..2 baked views
   kRegionOther,   // inside the region, seen by none or by more
@@ -116,10 +137,21 @@ struct UncertaintyEvidence {
   std::vector<int> baked_views;    // indices into scene.training_views
   std::vector<int> dropped_views;  // saw the region, not baked
   std::vector<EvidenceGrazingView> grazing_views;
-  std::vector<int> baked_view_counts;  // per Gaussian
-  std::vector<EvidenceClass> classes;  // per Gaussian
-  std::vector<float> uncertainty;      // the baked u per Gaussian
+  std::vector<int> baked_view_counts;  // per clean Gaussian
+  // options.build_map's model; unset: the map measured is scene.clean.
+  std::optional<ScaffoldGsModel> built_map;
+  // Per element of the map measured (a Gaussian of scene.clean, or a neural
+  // Gaussian of built_map):
+  std::vector<EvidenceClass> classes;
+  // No baked view informs it (its u is 1 / lambda per parameter): clean
+  // Gaussians no baked view sees; neural Gaussians whose offset has no
+  // information.
+  std::vector<std::uint8_t> uninformed;
+  std::vector<float> uncertainty;      // the baked u
   std::vector<float> control_uncertainty;  // with control: over every training view
+  // With built_map: its neural Gaussians of class kRegion and kWellSeen, and
+  // those no baked view informs.
+  std::size_t map_region_elements = 0, map_well_seen_elements = 0, map_uninformed_elements = 0;
 
   std::size_t region_gaussians = 0, region_seen_by_1_or_2 = 0;
   // Outside the region, among the Gaussians some training view sees: how many
@@ -140,7 +172,7 @@ struct UncertaintyEvidence {
   // With control: mean Eq. 7 U over the same pixels, u over every view.
   double control_region_paper = 0, control_well_seen_paper = 0;
 
-  double scene_seconds = 0, bake_seconds = 0, block_seconds = 0, render_seconds = 0;
+  double scene_seconds = 0, map_seconds = 0, bake_seconds = 0, block_seconds = 0, render_seconds = 0;
 
   double GaussianRatio() const { return region_u / well_seen_u; }
   double PaperRatio() const { return region_paper / well_seen_paper; }
