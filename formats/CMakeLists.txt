@@ -28,7 +28,7 @@ target_link_libraries(ugs_libzip INTERFACE PkgConfig::LIBZIP)
 
 add_library(ugs_formats_cameras
   src/camera.cc src/camera_json.cc src/camera_set.cc src/colmap_model.cc src/image.cc src/json_util.cc
-  src/pose.cc src/queries.cc src/results.cc src/transforms_json.cc)
+  src/pose.cc src/queries.cc src/results.cc src/split.cc src/transforms_json.cc)
 target_include_directories(ugs_formats_cameras PUBLIC include PRIVATE src)
 target_link_libraries(ugs_formats_cameras
   PUBLIC Eigen3::Eigen

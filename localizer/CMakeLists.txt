@@ -30,7 +30,7 @@ ugs_localizer_module(ugs_match
 # ugs_eval: pose errors, recalls, the eval report.
 ugs_localizer_module(ugs_eval
   SOURCES src/eval/eval_format.cc src/eval/gscpr_convert.cc src/eval/pose_eval.cc src/eval/prior_catalog.cc
-          src/eval/prior_errors.cc src/eval/query_builder.cc
+          src/eval/prior_errors.cc src/eval/query_builder.cc src/eval/scene_scale.cc
   LINK PUBLIC ugs_formats_cameras PRIVATE nlohmann_json::nlohmann_json)
 # ugs_localizer: lifting, particle refinement, the Localizer API.
 ugs_localizer_module(ugs_localizer

@@ -29,7 +29,7 @@ ugs_test_executable(formats_splats_tests
 ugs_test_executable(formats_cameras_tests
   SOURCES formats/cameras/camera_json_test.cc formats/cameras/camera_test.cc formats/cameras/colmap_model_test.cc
           formats/cameras/image_test.cc formats/cameras/pose_test.cc formats/cameras/queries_test.cc
-          formats/cameras/results_test.cc formats/cameras/test_util.cc formats/cameras/transforms_json_test.cc
+          formats/cameras/results_test.cc formats/cameras/split_test.cc formats/cameras/test_util.cc formats/cameras/transforms_json_test.cc
   LINK ugs_formats_cameras nlohmann_json::nlohmann_json)
 ugs_test_executable(formats_map_tests
   SOURCES formats/map/map_errors_test.cc formats/map/map_field_test.cc formats/map/map_round_trip_test.cc
@@ -65,7 +65,7 @@ ugs_test_executable(match_tests
   LINK ugs_match ${OpenCV_LIBS} TBB::tbb)
 ugs_test_executable(eval_tests
   SOURCES eval/gscpr_convert_test.cc eval/pose_eval_test.cc eval/prior_errors_test.cc eval/query_builder_test.cc
-          eval/synthetic_priors_test.cc
+          eval/scene_scale_test.cc eval/synthetic_priors_test.cc
   LINK ugs_eval nlohmann_json::nlohmann_json)
 ugs_test_executable(localize_tests
   SOURCES localize/embedding_example_test.cc localize/lifting_test.cc localize/localizer_test.cc

@@ -12,8 +12,10 @@
 #include "bench_util.h"
 #include "ugs/eval/prior_catalog.h"
 #include "ugs/eval/query_builder.h"
+#include "ugs/eval/scene_scale.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/queries.h"
+#include "ugs/formats/split.h"
 
 namespace {
 
@@ -102,6 +104,16 @@ int main(int argc, char** argv) {
   app.add_option("--seed", options.draw.seed, "seed of the draws")->capture_default_str();
   app.add_option("--source", options.source, "PosePrior source label (default drawn:<ESTIMATOR/DATASET[/SCENE]>)");
   app.add_option("--out", out_path, "the Q.json to write");
+  std::string split_path, split_list = "test";
+  bool scale_to_scene = false;
+  app.add_option("--split", split_path, "with --cameras: split.json ({\"train\": [...], \"test\": [...]}); queries "
+                                        "for one of its lists only");
+  app.add_option("--split-list", split_list, "which list of --split: test or train")
+      ->check(CLI::IsMember({"test", "train"}))
+      ->capture_default_str();
+  app.add_flag("--scale-to-scene", scale_to_scene,
+               "scale the translation errors so that, relative to the camera-to-object distance, they are as large "
+               "as in the prior dataset (replaces --scale; docs/queries.md)");
   app.add_flag("--stats", stats, "print median / p90 / max of every estimator x dataset x scene and exit");
   CLI11_PARSE(app, argc, argv);
 
@@ -113,8 +125,22 @@ int main(int argc, char** argv) {
     if (out_path.empty()) throw std::invalid_argument("--out is required");
     if (const std::string problem = options.Validate(); !problem.empty()) throw std::invalid_argument(problem);
 
-    const std::vector<ugs::PosedImage> images =
-        scene_dir.empty() ? ugs::ReadCameraSet(cameras_path).images : ugs::ReadSynthSceneQueries(scene_dir);
+    if (!split_path.empty() && cameras_path.empty()) throw std::invalid_argument("--split goes with --cameras");
+    std::vector<ugs::PosedImage> images;
+    std::vector<ugs::Rigid3d> scene_cameras;  // the whole capture, for --scale-to-scene
+    if (scene_dir.empty()) {
+      const ugs::CameraSet cameras = ugs::ReadCameraSet(cameras_path);
+      for (const ugs::PosedImage& image : cameras.images) scene_cameras.push_back(image.cam_from_world);
+      images = cameras.images;
+      if (!split_path.empty()) {
+        const ugs::TrainTestSplit split = ugs::ReadSplitJson(split_path, cameras);
+        images = ugs::SubsetOf(cameras, split_list == "test" ? split.test : split.train).images;
+        if (images.empty()) throw std::invalid_argument(split_path + ": its \"" + split_list + "\" list is empty");
+      }
+    } else {
+      images = ugs::ReadSynthSceneQueries(scene_dir);
+      for (const ugs::PosedImage& image : images) scene_cameras.push_back(image.cam_from_world);
+    }
     // "synthetic": no data needed (the README's demo on a fresh machine).
     const ugs::PriorErrorDistribution errors =
         spec == ugs::kSyntheticPriorSpec ? ugs::SyntheticPriorErrors(0.03, 1.0, 1000, options.draw.seed)
@@ -122,6 +148,16 @@ int main(int argc, char** argv) {
     std::printf("errors from %s (%s; %s)\n", errors.Label().c_str(), ugs::ErrorReferenceName(errors.reference),
                 errors.reference_note.c_str());
     PrintDistribution("  distribution", errors.Stats());
+    if (scale_to_scene) {
+      const ugs::PriorScaleToScene scale = ugs::ScalePriorsToScene(errors, scene_cameras);
+      options.draw.translation_scale = scale.scale;
+      std::printf("  scale to scene: camera-to-object distance %.3f units (median over %zu cameras); the dataset's "
+                  "median error is %.2f %% of its scene's distance (%.1f cm; per scene:",
+                  scale.scene_distance, scene_cameras.size(), 100 * scale.dataset_relative_error,
+                  100 * scale.dataset_median_error_m);
+      for (const auto& d : scale.dataset_distances) std::printf(" %s %.2f m", d.scene.c_str(), d.distance_m);
+      std::printf("): translation x %.4g\n", scale.scale);
+    }
     ugs::MakeQueriesSummary summary;
     const ugs::QuerySet set = ugs::MakeQueriesWithDrawnPriors(images, errors, options, &summary);
     ugs::WriteQueries(out_path, set);

@@ -1,5 +1,6 @@
 #include "ugs/mapper/bake.h"
 
+#include "ugs/formats/split.h"
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -213,7 +214,8 @@ void BakeScaffold(const BakeOptions& options, const ScaffoldGsModel& model, cons
 
 BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>& progress) {
   if (const std::string error = options.Validate(); !error.empty()) throw std::invalid_argument(error);
-  const CameraSet cameras = ReadCameraSet(options.cameras_path);
+  CameraSet cameras = ReadCameraSet(options.cameras_path);
+  if (!options.split_path.empty()) cameras = SubsetOf(cameras, ReadSplitJson(options.split_path, cameras).train);
   if (cameras.images.empty())
     throw std::invalid_argument(options.cameras_path + ": the camera set has no views");
   MapSourceOptions source_options;

@@ -120,6 +120,8 @@ int main(int argc, char** argv) {
   bake->add_option("--iteration", bake_options.scaffold_iteration, iteration_help);
   bake->add_option("--cameras", bake_options.cameras_path, "Training views: transforms.json or COLMAP model")
       ->required();
+  bake->add_option("--split", bake_options.split_path,
+                   "split.json: bake over its \"train\" list of --cameras only (the training views)");
   bake->add_option("--out", bake_options.output_path, "Baked map file (.vdb)")->required();
   bake->add_option("--params", bake_options.parameter_groups,
                    "Parameter groups of the uncertainty: mean, log_scale, rotation, opacity, colour (default mean); "

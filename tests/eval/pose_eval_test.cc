@@ -110,6 +110,25 @@ struct Fixture {
   }
 };
 
+TEST(PoseEvalTest, ParsesRecallThresholdsAsTheirLabelsWriteThem) {
+  const std::vector<RecallThreshold> t = ParseRecallThresholds("0.5cm/0.2deg,0.1m/5deg,10cm/5deg");
+  ASSERT_EQ(t.size(), 3u);
+  EXPECT_DOUBLE_EQ(t[0].translation_m, 0.005);
+  EXPECT_DOUBLE_EQ(t[0].rotation_deg, 0.2);
+  EXPECT_DOUBLE_EQ(t[1].translation_m, 0.1);
+  EXPECT_DOUBLE_EQ(t[2].translation_m, 0.1);
+  EXPECT_EQ(t[0].Label(), "0.5cm/0.2deg");
+  for (const std::string bad : {"", "5cm", "5cm/2", "5/2deg", "-1cm/2deg", "0cm/2deg", "5cm/2degx", "5cmm/2deg",
+                                "abc/def", "5cm/nandeg"}) {
+    try {
+      ParseRecallThresholds(bad);
+      ADD_FAILURE() << "no throw for \"" << bad << "\"";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(PoseEvalTest, MediansAndRecallsWithMissingAndFailedResults) {
   const Fixture f;
   const EvalReport report = Evaluate(f.queries, f.results);

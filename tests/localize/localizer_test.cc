@@ -5,6 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+
+#include <cmath>
 
 #include "small_scene.h"
 #include "ugs/localize/particles.h"
@@ -141,6 +144,29 @@ TEST(LocalizeOptions, NamedConfigsAreValid) {
   EXPECT_FALSE(NamedLocalizeConfig("gscpr").photometric_fallback);
   o.photometric.max_rotation_deg = 0;
   EXPECT_NE(o.Validate().find("photometric: max_rotation_deg"), std::string::npos) << o.Validate();
+}
+
+// A map in units other than metres: distances scale, angles and pixels do not.
+TEST(LocalizeOptions, DistancesScaleToMapUnits) {
+  const LocalizeOptions metric = NamedLocalizeConfig("default");
+  LocalizeOptions o = metric;
+  ScaleDistancesToMapUnits(4.0, &o);
+  ASSERT_EQ(o.iterations.size(), metric.iterations.size());
+  for (std::size_t i = 0; i < o.iterations.size(); ++i) {
+    EXPECT_DOUBLE_EQ(o.iterations[i].translation_range, 4 * metric.iterations[i].translation_range);
+    EXPECT_DOUBLE_EQ(o.iterations[i].rotation_range_deg, metric.iterations[i].rotation_range_deg);
+    EXPECT_EQ(o.iterations[i].width, metric.iterations[i].width);
+  }
+  EXPECT_DOUBLE_EQ(o.ok_max_centre_sigma, 4 * metric.ok_max_centre_sigma);
+  EXPECT_DOUBLE_EQ(o.ok_max_rotation_sigma_deg, metric.ok_max_rotation_sigma_deg);
+  EXPECT_DOUBLE_EQ(o.photometric.search_translation, 4 * metric.photometric.search_translation);
+  EXPECT_DOUBLE_EQ(o.photometric.max_translation, 4 * metric.photometric.max_translation);
+  EXPECT_DOUBLE_EQ(o.photometric.search_rotation_deg, metric.photometric.search_rotation_deg);
+  EXPECT_DOUBLE_EQ(o.render.near_plane, 4 * metric.render.near_plane);
+  EXPECT_DOUBLE_EQ(o.max_reprojection_error, metric.max_reprojection_error);
+  EXPECT_EQ(o.Validate(), "");
+  for (double bad : {0.0, -1.0, std::numeric_limits<double>::infinity(), std::nan("")})
+    EXPECT_THROW(ScaleDistancesToMapUnits(bad, &o), std::invalid_argument) << bad;
 }
 
 }  // namespace

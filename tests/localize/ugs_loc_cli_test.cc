@@ -117,6 +117,32 @@ TEST_F(UgsLocCli, LocalizesAQueryFileAndEvaluatesIt) {
   EXPECT_NE(eval.out.find("recall 5cm/5deg"), std::string::npos) << eval.out;
   const nlohmann::json report = nlohmann::json::parse(ReadText(*work_ / "eval.json"));
   EXPECT_EQ(report["format"], "ugs-eval");
+
+  // A map in other units: --units-per-metre divides the errors (the world
+  // scaled), rotations stay; --recall sets the thresholds.
+  const ProgramRun scaled = RunLoc("eval --results " + Path("results.json") + " --queries " + Path("queries.json") +
+                                       " --units-per-metre 4 --recall 0.5cm/0.2deg,0.1m/5deg --json " +
+                                       Path("eval4.json"),
+                                   *work_);
+  ASSERT_EQ(scaled.exit_code, 0) << scaled.err;
+  EXPECT_NE(scaled.out.find("recall 0.5cm/0.2deg"), std::string::npos) << scaled.out;
+  const nlohmann::json report4 = nlohmann::json::parse(ReadText(*work_ / "eval4.json"));
+  for (const char* which : {"refined", "prior"}) {
+    EXPECT_NEAR(report4[which]["median_translation_m"].get<double>(),
+                report[which]["median_translation_m"].get<double>() / 4, 1e-12) << which;
+    EXPECT_DOUBLE_EQ(report4[which]["median_rotation_deg"].get<double>(),
+                     report[which]["median_rotation_deg"].get<double>()) << which;
+  }
+  ASSERT_EQ(report4["refined"]["recall"].size(), 2u);
+  EXPECT_DOUBLE_EQ(report4["refined"]["recall"][0]["translation_m"].get<double>(), 0.005);
+  EXPECT_DOUBLE_EQ(report4["refined"]["recall"][1]["rotation_deg"].get<double>(), 5.0);
+  for (const std::string bad : {"--units-per-metre 0", "--units-per-metre -2", "--recall 5cm", "--recall 5cm/-1deg"}) {
+    const ProgramRun run = RunLoc("eval --results " + Path("results.json") + " --queries " + Path("queries.json") +
+                                      " " + bad,
+                                  *work_);
+    EXPECT_EQ(run.exit_code, 1) << bad;
+    EXPECT_NE(run.err.find(bad.substr(bad.find(' ') + 1)), std::string::npos) << bad << ": " << run.err;
+  }
 }
 
 TEST_F(UgsLocCli, ScaffoldGsMapsGiveTheSameResultContract) {

@@ -116,38 +116,6 @@ TEST_F(TrainingPhotosTest, RejectsUnknownNamesMissingFilesAndWrongSizes) {
   EXPECT_THROW(LoadTrainingPhotos(set_, {"images/0.png"}, options), std::invalid_argument);
 }
 
-TEST_F(TrainingPhotosTest, SplitJsonAndEveryKth) {
-  const TrainTestSplit split =
-      ReadSplitJson(Write("split.json", R"({"train": ["images/0.png", "images/2.png"], "test": ["images/4.png"]})"),
-                    set_);
-  EXPECT_EQ(split.train, (std::vector<std::string>{"images/0.png", "images/2.png"}));
-  EXPECT_EQ(split.test, (std::vector<std::string>{"images/4.png"}));
-  const TrainTestSplit every = SplitEveryKth(set_, 2);
-  EXPECT_EQ(every.test, (std::vector<std::string>{"images/1.png", "images/3.png"}));
-  EXPECT_EQ(every.train.size(), 3u);
-  EXPECT_EQ(SplitEveryKth(set_, 0).test.size(), 0u);
-  EXPECT_THROW(SplitEveryKth(set_, 1), std::invalid_argument);
-}
-
-TEST_F(TrainingPhotosTest, MalformedSplitFilesNameTheField) {
-  const auto message = [&](const std::string& text) {
-    try {
-      ReadSplitJson(Write("bad.json", text), set_);
-    } catch (const FormatError& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
-  EXPECT_NE(message("{").find("json"), std::string::npos);
-  EXPECT_NE(message(R"({"test": []})").find("train"), std::string::npos);
-  EXPECT_NE(message(R"({"train": ["images/0.png", 3], "test": []})").find("train[1]"), std::string::npos);
-  EXPECT_NE(message(R"({"train": ["images/7.png"], "test": []})").find("images/7.png"), std::string::npos);
-  EXPECT_NE(message(R"({"train": ["images/0.png"], "test": ["images/0.png"]})").find("already listed"),
-            std::string::npos);
-  EXPECT_NE(message(R"({"train": [], "test": ["images/0.png"]})").find("no training images"), std::string::npos);
-  EXPECT_THROW(ReadSplitJson((dir_ / "missing.json").string(), set_), FormatError);
-}
-
 TEST(ScaffoldInit, AnchorsOnTheVoxelGridWithNeighbourScales) {
   std::vector<Eigen::Vector3d> points;
   for (int i = 0; i < 10; ++i) points.emplace_back(0.1 * i + 0.004, 0.002, 0.0);

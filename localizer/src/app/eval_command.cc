@@ -24,7 +24,21 @@ struct EvalCommandOptions {
   std::string queries_path;
   std::string json_path;
   std::vector<std::string> compare_paths;
+  double units_per_metre = 1.0;
+  std::string recall;  // empty: DefaultRecallThresholds()
 };
+
+// The world scaled by 1 / units_per_metre (camera centres, hence every
+// cam_from_world translation): errors and thresholds then read in metres.
+void ScaleWorld(double units_per_metre, QuerySet* queries) {
+  for (Query& q : queries->queries) {
+    if (q.ground_truth) q.ground_truth->translation /= units_per_metre;
+    for (PosePrior& p : q.priors) p.cam_from_world.translation /= units_per_metre;
+  }
+}
+void ScaleWorld(double units_per_metre, ResultSet* results) {
+  for (QueryResult& r : results->results) r.cam_from_world.translation /= units_per_metre;
+}
 
 // A column label: the run's config, or the file's stem when that is empty or
 // already taken.
@@ -44,14 +58,21 @@ void WriteText(const std::string& path, const std::string& text) {
 }
 
 void Run(const EvalCommandOptions& options) {
-  const QuerySet queries = ReadQueries(options.queries_path);
+  if (!(options.units_per_metre > 0) || !std::isfinite(options.units_per_metre))
+    throw std::invalid_argument("--units-per-metre must be positive and finite, got " +
+                                std::to_string(options.units_per_metre));
+  const std::vector<RecallThreshold> thresholds =
+      options.recall.empty() ? DefaultRecallThresholds() : ParseRecallThresholds(options.recall);
+  QuerySet queries = ReadQueries(options.queries_path);
+  ScaleWorld(options.units_per_metre, &queries);
   std::vector<std::string> paths = {options.results_path};
   paths.insert(paths.end(), options.compare_paths.begin(), options.compare_paths.end());
   std::vector<std::pair<std::string, EvalReport>> labelled;
   std::set<std::string> taken;
   for (const std::string& path : paths) {
-    const ResultSet results = ReadResults(path);
-    labelled.emplace_back(Label(results, path, &taken), Evaluate(queries, results));
+    ResultSet results = ReadResults(path);
+    ScaleWorld(options.units_per_metre, &results);
+    labelled.emplace_back(Label(results, path, &taken), Evaluate(queries, results, thresholds));
   }
   std::string json;
   if (labelled.size() == 1) {
@@ -87,6 +108,12 @@ void AddEvalSubcommand(CLI::App& app) {
   eval->add_option("--queries", options->queries_path, "Q.json with ground truth")->required();
   eval->add_option("--json", options->json_path, "write the JSON report here instead of stdout");
   eval->add_option("--compare", options->compare_paths, "more R.json files, shown side by side")->expected(1, -1);
+  eval->add_option("--units-per-metre", options->units_per_metre,
+                   "Map units per metre: translation errors and recall thresholds are reported in metres, the map's "
+                   "units divided by this")
+      ->capture_default_str();
+  eval->add_option("--recall", options->recall,
+                   "Recall thresholds, comma-separated (default 10cm/5deg,5cm/5deg,2cm/2deg,1cm/1deg)");
   eval->callback([options]() {
     try {
       Run(*options);

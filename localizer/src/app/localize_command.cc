@@ -37,6 +37,10 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   app->add_option("--photometric", o->photometric,
                   "Photometric fallback where matching falls short: config (the config's choice), on, off")
       ->capture_default_str();
+  app->add_option("--units-per-metre", o->units_per_metre,
+                  "Map units per metre: the configs' distances (perturbation ranges, the ok bound on the centre's "
+                  "sigma, the photometric search) are metres; for a map in other units (COLMAP's), give its scale")
+      ->capture_default_str();
   app->add_flag("--quiet", o->quiet, "No per-query progress lines");
 }
 
@@ -92,6 +96,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   options.seed = o.seed;
   options.num_threads = o.threads;
   options.uncertainty_composite = ParseUncertaintyComposite(o.uncertainty);
+  ScaleDistancesToMapUnits(o.units_per_metre, &options);
   if (std::string e = options.Validate(); !e.empty()) throw std::invalid_argument(e);
   FeatureOptions features;
   features.type = ParseFeatureType(o.feature);

@@ -23,6 +23,7 @@ struct LocalizeCommandOptions {
   std::string feature = "rootsift";
   std::string uncertainty = "paper";
   std::string photometric = "config";  // config, on or off
+  double units_per_metre = 1.0;  // map units per metre (ScaleDistancesToMapUnits)
   bool quiet = false;
 };
 

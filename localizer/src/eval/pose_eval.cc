@@ -93,6 +93,41 @@ std::vector<RecallThreshold> DefaultRecallThresholds() {
   return {{0.10, 5.0}, {0.05, 5.0}, {0.02, 2.0}, {0.01, 1.0}};
 }
 
+std::vector<RecallThreshold> ParseRecallThresholds(const std::string& text) {
+  std::vector<RecallThreshold> out;
+  std::stringstream list(text);
+  std::string item;
+  while (std::getline(list, item, ',')) {
+    const auto fail = [&] {
+      throw std::invalid_argument("recall threshold \"" + item +
+                                  "\": expected DISTANCE{cm|m}/ANGLEdeg with positive numbers, e.g. 0.5cm/0.2deg");
+    };
+    const std::size_t slash = item.find('/');
+    if (slash == std::string::npos) fail();
+    const std::string distance = item.substr(0, slash), angle = item.substr(slash + 1);
+    const auto number = [&](const std::string& part, const std::string& unit) {
+      if (part.size() <= unit.size() || part.compare(part.size() - unit.size(), unit.size(), unit) != 0) return -1.0;
+      const std::string digits = part.substr(0, part.size() - unit.size());
+      std::size_t used = 0;
+      double value = -1;
+      try {
+        value = std::stod(digits, &used);
+      } catch (const std::exception&) {
+        return -1.0;
+      }
+      return used == digits.size() && std::isfinite(value) && value > 0 ? value : -1.0;
+    };
+    RecallThreshold threshold;
+    const double cm = number(distance, "cm"), m = cm > 0 ? -1.0 : number(distance, "m");
+    threshold.translation_m = cm > 0 ? cm / 100 : m;
+    threshold.rotation_deg = number(angle, "deg");
+    if (!(threshold.translation_m > 0) || !(threshold.rotation_deg > 0)) fail();
+    out.push_back(threshold);
+  }
+  if (out.empty()) throw std::invalid_argument("recall thresholds: none given in \"" + text + "\"");
+  return out;
+}
+
 bool WithinThreshold(const PoseError& error, const RecallThreshold& threshold) {
   return error.translation_m < threshold.translation_m && error.rotation_deg < threshold.rotation_deg;
 }

@@ -202,6 +202,8 @@ PriorErrorDistribution LoadPriorErrors(const std::string& priors_dir, const Prio
   distribution.estimator = source.estimator;
   distribution.dataset = source.dataset;
   distribution.scene = source.scene;
+  distribution.sources = {source};
+  distribution.source_of_error.assign(distribution.errors.size(), 0);
   return distribution;
 }
 
@@ -237,6 +239,9 @@ PriorErrorDistribution LoadPriorErrorDistribution(const std::string& priors_dir,
     }
     ++scenes;
     combined.errors.insert(combined.errors.end(), one.errors.begin(), one.errors.end());
+    combined.source_of_error.insert(combined.source_of_error.end(), one.errors.size(),
+                                    static_cast<int>(combined.sources.size()));
+    combined.sources.push_back(source);
   }
   // One rule per dataset (see the header), so every scene's reference is of
   // the same kind as the first one's.

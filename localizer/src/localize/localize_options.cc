@@ -180,4 +180,16 @@ LocalizeOptions NamedLocalizeConfig(const std::string& name, int iterations) {
   throw std::invalid_argument("unknown config \"" + name + "\" (known: " + known + ")");
 }
 
+void ScaleDistancesToMapUnits(double map_units_per_metre, LocalizeOptions* options) {
+  if (!(map_units_per_metre > 0) || !std::isfinite(map_units_per_metre))
+    throw std::invalid_argument("map units per metre must be positive and finite, got " +
+                                std::to_string(map_units_per_metre));
+  const double s = map_units_per_metre;
+  for (IterationOptions& it : options->iterations) it.translation_range *= s;
+  options->ok_max_centre_sigma *= s;
+  options->photometric.search_translation *= s;
+  options->photometric.max_translation *= s;
+  options->render.near_plane *= s;
+}
+
 }  // namespace ugs

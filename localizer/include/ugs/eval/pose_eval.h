@@ -33,6 +33,11 @@ struct RecallThreshold {
 // UGS-Loc's tables).
 std::vector<RecallThreshold> DefaultRecallThresholds();
 
+// "0.5cm/0.2deg", "10cm/5deg" or "0.1m/5deg" (the Label() layout); a list
+// separated by commas. Throws std::invalid_argument naming the item that is
+// not of that form or not positive.
+std::vector<RecallThreshold> ParseRecallThresholds(const std::string& text);
+
 // Strictly below both bounds, as GS-CPR's and ACE's evaluation scripts count.
 bool WithinThreshold(const PoseError& error, const RecallThreshold& threshold);
 

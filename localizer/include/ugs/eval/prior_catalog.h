@@ -17,13 +17,6 @@
 
 namespace ugs {
 
-struct PriorSource {
-  std::string estimator;   // folder name: "ace", "dfnet", ...
-  std::string dataset;     // "7Scenes_pgt", "12Scenes_pgt", "Cambridge"
-  std::string scene;       // "chess", "apt1_living", "KingsCollege"
-  std::string prior_path;  // the coarse pose file
-  std::string truth_path;  // the pgt test file; empty where there is none
-};
 
 // Every coarse pose file under priors_dir, sorted by estimator, dataset,
 // scene. Empty when the folder is absent.

@@ -100,6 +100,15 @@ enum class ErrorReference {
 };
 const char* ErrorReferenceName(ErrorReference reference);  // "pgt", "reference-estimator", "error-columns"
 
+// A coarse pose file of ../shared/data/priors (prior_catalog.h).
+struct PriorSource {
+  std::string estimator;   // folder name: "ace", "dfnet", ...
+  std::string dataset;     // "7Scenes_pgt", "12Scenes_pgt", "Cambridge"
+  std::string scene;       // "chess", "apt1_living", "KingsCollege"
+  std::string prior_path;  // the coarse pose file
+  std::string truth_path;  // the pgt test file; empty where there is none
+};
+
 struct PriorErrorDistribution {
   std::string estimator;  // "dfnet"
   std::string dataset;    // "7Scenes_pgt", "12Scenes_pgt", "Cambridge"
@@ -107,6 +116,10 @@ struct PriorErrorDistribution {
   ErrorReference reference = ErrorReference::kPseudoGroundTruth;
   std::string reference_note;  // human-readable: which file or estimator
   std::vector<PriorError> errors;
+  // The files the errors came from, and each error's index into them (a
+  // dataset's scenes pooled: one source per scene).
+  std::vector<PriorSource> sources;
+  std::vector<int> source_of_error;
 
   ErrorStats Stats() const { return ComputeErrorStats(errors); }
   // "dfnet/7Scenes_pgt/chess" or "dfnet/7Scenes_pgt"

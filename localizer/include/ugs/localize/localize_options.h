@@ -112,6 +112,15 @@ struct LocalizeOptions {
 //   default     the project default (docs/localization.md says why)
 // Throws std::invalid_argument naming an unknown name.
 LocalizeOptions NamedLocalizeConfig(const std::string& name, int iterations = 0);
+
+// The options' distances are in metres (the configs are tuned on metric
+// maps: 7-Scenes, the built-in scene). For a map in other units (COLMAP's
+// arbitrary scale), multiplies every distance by map_units_per_metre: the
+// perturbation ranges, the ok bound on the centre's sigma, the photometric
+// search and its largest step, the near plane. Angles, pixels and ratios stay.
+// Throws std::invalid_argument unless map_units_per_metre is positive and
+// finite.
+void ScaleDistancesToMapUnits(double map_units_per_metre, LocalizeOptions* options);
 const std::vector<std::string>& LocalizeConfigNames();
 
 }  // namespace ugs

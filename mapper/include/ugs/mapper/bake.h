@@ -19,6 +19,9 @@ struct BakeOptions {
   std::string map_path;      // any map source (ugs/formats/map_source.h)
   int scaffold_iteration = -1;  // Scaffold-GS folders: point_cloud/iteration_N; -1: the highest
   std::string cameras_path;  // transforms.json or COLMAP model
+  // Optional split.json (ugs/formats/split.h): bake over its "train" list
+  // only, the views the map was trained on.
+  std::string split_path;
   std::string output_path;   // the map file (.vdb)
   // Optional --export-fisher: explicit maps write this CSV; Scaffold-GS maps
   // write two beside it (ScaffoldFisherCsvPaths).

@@ -9,6 +9,7 @@
 
 #include "ugs/formats/camera.h"
 #include "ugs/formats/camera_set.h"
+#include "ugs/formats/split.h"
 #include "ugs/formats/image.h"
 #include "ugs/formats/pose.h"
 
@@ -49,18 +50,5 @@ struct TrainingPhotoOptions {
 // image whose size is not its camera's.
 std::vector<TrainingPhoto> LoadTrainingPhotos(const CameraSet& cameras, const std::vector<std::string>& names,
                                               const TrainingPhotoOptions& options);
-
-struct TrainTestSplit {
-  std::vector<std::string> train, test;  // image paths as written in the camera file
-};
-
-// split.json: {"train": [...], "test": [...]} of image paths as written in
-// the camera file. Throws FormatError naming the file and the field or the
-// path that is not in the camera set, or listed twice, or in both lists.
-TrainTestSplit ReadSplitJson(const std::string& path, const CameraSet& cameras);
-
-// Every k-th image by name order held out (k >= 2; the first held-out image is
-// the k-th); k = 0: all images train, none held out.
-TrainTestSplit SplitEveryKth(const CameraSet& cameras, int k);
 
 }  // namespace ugs
