@@ -31,7 +31,7 @@ ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_ma
 ugs_tool(ugs-bench-scaffold bench_scaffold.cc ugs_render ugs_mapper ugs_formats ugs_bench_scaffold_models)
 ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffold)
 ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
-ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats)
+ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats ${OpenCV_LIBS})
 ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)
 ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval)
 ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)

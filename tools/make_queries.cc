@@ -3,6 +3,8 @@
 // priors drawn from a real prior error distribution; --stats prints those
 // distributions (docs/queries.md).
 #include <CLI/CLI.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -87,6 +89,29 @@ void PrintDistribution(const std::string& title, const ugs::ErrorStats& s) {
               s.median_rotation_deg, s.p90_rotation_deg, s.max_rotation_deg);
 }
 
+// Each query's photo undistorted by OpenCV (cv::undistort with the camera's
+// own k1 k2 p1 p2 k3 and intrinsics: an implementation independent of the
+// localizer's), written as DIR/<stem>.png; the queries then name those, with
+// the camera's distortion removed. What a user who undistorts beforehand
+// hands the localizer.
+void UndistortQueries(const std::string& folder, ugs::QuerySet* set) {
+  fs::create_directories(folder);
+  for (ugs::Query& query : set->queries) {
+    const ugs::PinholeCamera& c = query.camera;
+    if (c.distortion.IsZero()) continue;
+    const cv::Mat photo = cv::imread(query.image_path, cv::IMREAD_UNCHANGED);
+    if (photo.empty()) throw std::invalid_argument(query.image_path + ": --undistort-to cannot read the photo");
+    const cv::Matx33d k(c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);
+    const cv::Vec<double, 5> d(c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3);
+    cv::Mat undistorted;
+    cv::undistort(photo, undistorted, k, d);
+    const std::string path = (fs::path(folder) / (fs::path(query.image_path).stem().string() + ".png")).string();
+    if (!cv::imwrite(path, undistorted)) throw std::invalid_argument(path + ": cannot be written");
+    query.image_path = fs::absolute(path).lexically_normal().string();
+    query.camera = c.WithoutDistortion();
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -106,6 +131,10 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_path, "the Q.json to write");
   std::string split_path, split_list = "test";
   bool scale_to_scene = false;
+  std::string undistort_to;
+  app.add_option("--undistort-to", undistort_to,
+                 "write each query's photo undistorted by OpenCV into this folder (PNG) and name those in the "
+                 "Q.json, without distortion");
   app.add_option("--split", split_path, "with --cameras: split.json ({\"train\": [...], \"test\": [...]}); queries "
                                         "for one of its lists only");
   app.add_option("--split-list", split_list, "which list of --split: test or train")
@@ -159,7 +188,8 @@ int main(int argc, char** argv) {
       std::printf("): translation x %.4g\n", scale.scale);
     }
     ugs::MakeQueriesSummary summary;
-    const ugs::QuerySet set = ugs::MakeQueriesWithDrawnPriors(images, errors, options, &summary);
+    ugs::QuerySet set = ugs::MakeQueriesWithDrawnPriors(images, errors, options, &summary);
+    if (!undistort_to.empty()) UndistortQueries(undistort_to, &set);
     ugs::WriteQueries(out_path, set);
     PrintDistribution("  drawn (x" + Format("%g", options.draw.translation_scale) + " translation)",
                       ugs::ComputeErrorStats(summary.drawn_errors));

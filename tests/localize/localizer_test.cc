@@ -169,5 +169,21 @@ TEST(LocalizeOptions, DistancesScaleToMapUnits) {
     EXPECT_THROW(ScaleDistancesToMapUnits(bad, &o), std::invalid_argument) << bad;
 }
 
+// Working sizes by pixel count: a 4:3 query at the width asked for, a
+// portrait one at about the same number of pixels, never above the query.
+TEST(LocalizeOptions, WorkingWidthKeepsThePixelCount) {
+  IterationOptions it;
+  it.width = 256;
+  EXPECT_EQ(WorkingWidth(it, 640, 480), 256);
+  EXPECT_EQ(WorkingWidth(it, 1080, 1920), 166);  // sqrt(256 * 192 * 9 / 16) = 166.3
+  EXPECT_EQ(WorkingWidth(it, 1920, 1080), 296);  // sqrt(256 * 192 * 16 / 9) = 295.6
+  EXPECT_EQ(WorkingWidth(it, 200, 150), 200);    // not above the query
+  it.width = 512;
+  EXPECT_EQ(WorkingWidth(it, 640, 480), 512);
+  EXPECT_EQ(WorkingWidth(it, 1080, 1920), 333);  // sqrt(512 * 384 * 9 / 16) = 332.6
+  it.width = 0;
+  EXPECT_EQ(WorkingWidth(it, 1080, 1920), 1080);
+}
+
 }  // namespace
 }  // namespace ugs

@@ -1,5 +1,7 @@
 #include "ugs/localize/localize_options.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -190,6 +192,13 @@ void ScaleDistancesToMapUnits(double map_units_per_metre, LocalizeOptions* optio
   options->photometric.search_translation *= s;
   options->photometric.max_translation *= s;
   options->render.near_plane *= s;
+}
+
+int WorkingWidth(const IterationOptions& iteration, int query_width, int query_height) {
+  if (iteration.width == 0 || query_height <= 0) return query_width;
+  const double pixels = double(iteration.width) * std::round(0.75 * iteration.width);
+  const int width = int(std::lround(std::sqrt(pixels * query_width / query_height)));
+  return std::clamp(width, 1, query_width);
 }
 
 }  // namespace ugs

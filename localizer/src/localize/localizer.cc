@@ -319,7 +319,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   const Image undistorted = camera.distortion.IsZero() ? image : UndistortImage(image, camera);
   std::map<int, QueryLevel> levels;
   for (const IterationOptions& it : options.iterations) {
-    const int width = it.width == 0 ? camera.width : std::min(it.width, camera.width);
+    const int width = WorkingWidth(it, camera.width, camera.height);
     if (levels.count(width)) continue;
     QueryLevel level;
     level.width = width;
@@ -357,7 +357,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   int solved_iteration = -1;
   for (std::size_t n = 0; n < options.iterations.size(); ++n) {
     const IterationOptions& it = options.iterations[n];
-    const QueryLevel& level = levels.at(it.width == 0 ? camera.width : std::min(it.width, camera.width));
+    const QueryLevel& level = levels.at(WorkingWidth(it, camera.width, camera.height));
     const auto iteration_start = Clock::now();
     outcomes.assign(num_particles, {});
     arena.execute([&] {

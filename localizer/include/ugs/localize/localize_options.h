@@ -52,7 +52,12 @@ const char* FinalPoseName(FinalPose pose);
 // One iteration of the refinement: every particle is rendered at `width`,
 // matched, lifted, solved and scored.
 struct IterationOptions {
-  int width = 256;  // render and match width in pixels; 0: the query's own width
+  // Render and match size, as a pixel count: that of a 4:3 image this wide
+  // (256: 256 x 192). A query of another aspect ratio keeps its ratio and
+  // about that many pixels (a 9:16 portrait at 256: 166 x 295), so a portrait
+  // photo costs what a landscape one does. Never above the query's own size;
+  // 0: the query's own size.
+  int width = 256;
   // Perturbation applied to each particle before it is refined: uniform in
   // [-r, r] per axis (rotation as Rz Ry Rx of per-axis angles).
   double translation_range = 0.10;   // metres (map units)
@@ -121,6 +126,11 @@ LocalizeOptions NamedLocalizeConfig(const std::string& name, int iterations = 0)
 // Throws std::invalid_argument unless map_units_per_metre is positive and
 // finite.
 void ScaleDistancesToMapUnits(double map_units_per_metre, LocalizeOptions* options);
+
+// The working width of an iteration for a query camera of width x height
+// (IterationOptions::width): round(sqrt(w * round(3 w / 4) * width / height)),
+// at most the query's width; the query's width for 0.
+int WorkingWidth(const IterationOptions& iteration, int query_width, int query_height);
 const std::vector<std::string>& LocalizeConfigNames();
 
 }  // namespace ugs
