@@ -65,8 +65,9 @@ ugs_test_executable(match_tests
   LINK ugs_match ${OpenCV_LIBS} TBB::tbb)
 ugs_test_executable(eval_tests
   SOURCES eval/gscpr_convert_test.cc eval/pose_eval_test.cc eval/prior_errors_test.cc eval/query_builder_test.cc
-          eval/scene_scale_test.cc eval/synthetic_priors_test.cc
+          eval/make_queries_cli_test.cc eval/scene_scale_test.cc eval/synthetic_priors_test.cc
   LINK ugs_eval nlohmann_json::nlohmann_json)
+add_dependencies(eval_tests ugs-make-queries)
 ugs_test_executable(localize_tests
   SOURCES localize/embedding_example_test.cc localize/lifting_test.cc localize/localizer_test.cc
           localize/particles_test.cc localize/photometric_alignment_test.cc localize/scaffold_localize_test.cc

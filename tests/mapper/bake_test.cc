@@ -142,5 +142,36 @@ TEST_F(BakeTest, RejectsBadOptions) {
   EXPECT_THROW(Bake(options), FormatError);
 }
 
+// --split: only the split's training views are baked; the same as baking a
+// camera file holding just those views.
+TEST_F(BakeTest, SplitBakesItsTrainingViewsOnly) {
+  const std::string a = scene_.training_views.images[3].name, b = scene_.training_views.images[7].name;
+  const std::string test = scene_.training_views.images[5].name;
+  BakeOptions options = Options();
+  options.split_path = (dir_ / "split.json").string();
+  std::ofstream(options.split_path) << "{\"train\": [\"" << a << "\", \"" << b << "\"], \"test\": [\"" << test
+                                    << "\"]}";
+  const BakeReport report = Bake(options);
+  EXPECT_EQ(report.num_views, 2);
+  const std::vector<float> split_baked = ReadMapFile(options.output_path).uncertainty;
+
+  CameraSet two;
+  two.images = {scene_.training_views.images[3], scene_.training_views.images[7]};
+  BakeOptions direct = Options();
+  direct.cameras_path = (dir_ / "two.json").string();
+  direct.output_path = (dir_ / "two.vdb").string();
+  WriteTransformsJson(direct.cameras_path, two);
+  Bake(direct);
+  EXPECT_EQ(split_baked, ReadMapFile(direct.output_path).uncertainty);
+
+  std::ofstream(options.split_path) << R"({"train": ["no_such_view.png"], "test": []})";
+  try {
+    Bake(options);
+    FAIL() << "no throw";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such_view.png"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace ugs

@@ -61,8 +61,9 @@ CameraToObject EstimateCameraToObject(const std::vector<Rigid3d>& cam_from_world
 PriorScaleToScene ScalePriorsToScene(const PriorErrorDistribution& distribution,
                                      const std::vector<Rigid3d>& scene_cam_from_world) {
   if (distribution.errors.empty()) throw std::invalid_argument("scale to scene: the prior distribution is empty");
-  if (distribution.source_of_error.size() != distribution.errors.size())
-    throw std::invalid_argument("scale to scene: the distribution does not say which scene each error is from");
+  if (distribution.sources.empty() || distribution.source_of_error.size() != distribution.errors.size())
+    throw std::invalid_argument("scale to scene: the prior errors come from no pose files with ground-truth cameras "
+                                "(synthetic errors?), so their scenes' distance is unknown");
   PriorScaleToScene out;
   std::vector<double> source_distance;
   for (const PriorSource& source : distribution.sources) {

@@ -1,0 +1,150 @@
+// ugs-make-queries as a program: --split, --undistort-to, --scale-to-scene
+// and their errors.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "eval_test_util.h"
+#include "ugs/formats/camera_set.h"
+#include "ugs/formats/image.h"
+#include "ugs/formats/queries.h"
+
+namespace ugs {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path MakeQueries() {
+  return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "tools" / "ugs-make-queries";
+}
+
+struct ProgramRun {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+ProgramRun RunMakeQueries(const std::string& args, const eval_test::TempDir& dir) {
+  const std::string out = dir.File("stdout.txt"), err = dir.File("stderr.txt");
+  const std::string command = "'" + MakeQueries().string() + "' " + args + " >'" + out + "' 2>'" + err + "'";
+  const int status = std::system(command.c_str());
+  ProgramRun run;
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::stringstream o, e;
+  o << std::ifstream(out).rdbuf();
+  e << std::ifstream(err).rdbuf();
+  run.out = o.str();
+  run.err = e.str();
+  return run;
+}
+
+// Six distorted 40 x 30 photos on a ring round the origin, a transforms.json
+// and a split holding out two of them.
+class MakeQueriesCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!fs::exists(MakeQueries())) GTEST_SKIP() << MakeQueries() << " is not built";
+    CameraSet set;
+    for (int i = 0; i < 6; ++i) {
+      PosedImage image;
+      image.name = "images/" + std::to_string(i) + ".png";
+      image.camera.width = 40;
+      image.camera.height = 30;
+      image.camera.fx = image.camera.fy = 35;
+      image.camera.cx = 20;
+      image.camera.cy = 15;
+      image.camera.distortion.k1 = 0.1;
+      image.camera.distortion.p1 = 0.01;
+      const double a = 2 * M_PI * i / 6;
+      const Eigen::Vector3d centre(3 * std::cos(a), 3 * std::sin(a), 0.2 * i);
+      const Eigen::Vector3d z = (-centre).normalized();
+      const Eigen::Vector3d x = Eigen::Vector3d::UnitZ().cross(z).normalized();
+      Eigen::Matrix3d world_from_cam;
+      world_from_cam << x, z.cross(x), z;
+      image.cam_from_world = Rigid3d(Eigen::Quaterniond(world_from_cam.transpose()),
+                                     -(world_from_cam.transpose() * centre));
+      Image photo(40, 30, 3);
+      for (int y = 0; y < 30; ++y)
+        for (int u = 0; u < 40; ++u)
+          for (int c = 0; c < 3; ++c) photo.at(u, y, c) = float(((u / 4 + y / 4 + c) % 2) * 0.8 + 0.1);
+      WritePng(dir_.File(image.name), photo);
+      set.images.push_back(image);
+    }
+    transforms_ = dir_.File("transforms.json");
+    WriteTransformsJson(transforms_, set);
+    split_ = dir_.File("split.json");
+    std::ofstream(split_) << R"({"train": ["images/0.png", "images/1.png", "images/3.png", "images/4.png"],
+                               "test": ["images/5.png", "images/2.png"]})";
+  }
+  eval_test::TempDir dir_;
+  std::string transforms_, split_;
+};
+
+TEST_F(MakeQueriesCli, SplitSelectsTheHeldOutPhotosInTheListsOrder) {
+  const std::string q = dir_.File("q.json");
+  const ProgramRun run = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ +
+                                     " --errors-from synthetic --seed 3 --out " + q,
+                                 dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const QuerySet set = ReadQueries(q);
+  ASSERT_EQ(set.queries.size(), 2u);
+  EXPECT_EQ(set.queries[0].name, "images/5.png");
+  EXPECT_EQ(set.queries[1].name, "images/2.png");
+  EXPECT_DOUBLE_EQ(set.queries[0].camera.distortion.k1, 0.1);
+
+  const ProgramRun train = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ +
+                                       " --split-list train --errors-from synthetic --out " + q,
+                                   dir_);
+  ASSERT_EQ(train.exit_code, 0) << train.err;
+  EXPECT_EQ(ReadQueries(q).queries.size(), 4u);
+}
+
+TEST_F(MakeQueriesCli, UndistortToWritesUndistortedPhotosAndDropsTheDistortion) {
+  const std::string q = dir_.File("q.json"), folder = (dir_.path() / "undistorted").string();
+  const ProgramRun run = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ +
+                                     " --errors-from synthetic --seed 3 --undistort-to " + folder + " --out " + q,
+                                 dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const QuerySet set = ReadQueries(q);
+  ASSERT_EQ(set.queries.size(), 2u);
+  for (const Query& query : set.queries) {
+    EXPECT_TRUE(query.camera.distortion.IsZero()) << query.name;
+    EXPECT_EQ(fs::path(query.image_path).parent_path(), fs::path(folder)) << query.image_path;
+    const Image photo = ReadImage(query.image_path);
+    EXPECT_EQ(photo.width, 40);
+    EXPECT_EQ(photo.height, 30);
+    // The undistorted photo is not the original (k1 = 0.1 moves its corners).
+    const Image original = ReadImage((dir_.path() / query.name).string());
+    double difference = 0;
+    for (std::size_t e = 0; e < photo.data.size(); ++e) difference += std::abs(photo.data[e] - original.data[e]);
+    EXPECT_GT(difference, 1.0) << query.name;
+  }
+}
+
+TEST_F(MakeQueriesCli, BadSplitsAndScalesAreOneLineErrors) {
+  const std::string q = dir_.File("q.json");
+  std::ofstream(dir_.File("bad_split.json")) << R"({"train": ["images/0.png"], "test": ["images/9.png"]})";
+  ProgramRun run = RunMakeQueries("--cameras " + transforms_ + " --split " + dir_.File("bad_split.json") +
+                               " --errors-from synthetic --out " + q,
+                           dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("bad_split.json"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("images/9.png"), std::string::npos) << run.err;
+
+  run = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --scale-to-scene --out " + q, dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("ground-truth cameras"), std::string::npos) << run.err;
+
+  run = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ + " --split-list validation "
+                       "--errors-from synthetic --out " + q,
+                       dir_);
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.err.find("validation"), std::string::npos) << run.err;
+}
+
+}  // namespace
+}  // namespace ugs
