@@ -84,7 +84,7 @@ target_include_directories(training_tests PRIVATE ${CMAKE_SOURCE_DIR}/mapper/tra
 # The CLI tests run the programs: building a test builds them.
 add_dependencies(mapper_tests ugs-map ugs-loc)
 add_dependencies(training_tests ugs-map)
-add_dependencies(localize_tests ugs-loc)
+add_dependencies(localize_tests ugs-loc ugs-localization-figures)
 ugs_test_executable(triangulation_tests
   SOURCES triangulation/eigen_abi_test.cc triangulation/fox_triangulation_test.cc
           triangulation/synthetic_corner.cc triangulation/triangulation_test.cc

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "ugs/eval/prior_errors.h"
+#include "ugs/formats/image.h"
 #include "ugs/eval/query_builder.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/map_file.h"
@@ -136,6 +137,27 @@ TEST_F(UgsLocCli, LocalizesAQueryFileAndEvaluatesIt) {
   ASSERT_EQ(report4["refined"]["recall"].size(), 2u);
   EXPECT_DOUBLE_EQ(report4["refined"]["recall"][0]["translation_m"].get<double>(), 0.005);
   EXPECT_DOUBLE_EQ(report4["refined"]["recall"][1]["rotation_deg"].get<double>(), 5.0);
+  // The pictures of the run: a split per pose of the chosen query, the CDFs.
+  const fs::path figures_tool = UgsLoc().parent_path().parent_path() / "tools" / "ugs-localization-figures";
+  ASSERT_TRUE(fs::exists(figures_tool)) << figures_tool;
+  const std::string query = results.results[0].name;
+  const auto figures = [&](const std::string& extra) {
+    const std::string command = "'" + figures_tool.string() + "' --map " + Path("scene/map.ply") + " --queries " +
+                                Path("queries.json") + " --results " + Path("results.json") + " --width 64 --out " +
+                                Path("figures") + " " + extra + " >/dev/null 2>" + Path("figures.err");
+    const int status = std::system(command.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  ASSERT_EQ(figures("--query " + query), 0) << ReadText(*work_ / "figures.err");
+  const std::string stem = fs::path(query).stem().string();
+  for (const std::string& file : {stem + "_prior.png", stem + "_gscpr.png", std::string("error_cdf.png")}) {
+    const Image image = ReadImage((*work_ / "figures" / file).string());
+    EXPECT_GT(image.width, 0) << file;
+  }
+  EXPECT_EQ(ReadImage((*work_ / "figures" / (stem + "_prior.png")).string()).width, 64);
+  EXPECT_EQ(figures("--query no_such_query"), 1);
+  EXPECT_NE(ReadText(*work_ / "figures.err").find("no_such_query"), std::string::npos);
+
   for (const std::string bad : {"--units-per-metre 0", "--units-per-metre -2", "--recall 5cm", "--recall 5cm/-1deg"}) {
     const ProgramRun run = RunLoc("eval --results " + Path("results.json") + " --queries " + Path("queries.json") +
                                       " " + bad,
