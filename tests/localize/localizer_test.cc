@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -39,6 +40,46 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
     EXPECT_EQ(r.pose_source, PoseSource::kPnp) << name;
     EXPECT_FALSE(r.particles.empty());
   }
+}
+
+// A photo taken through a lens: the render warped by k1, k2, p1, p2 (each
+// distorted pixel samples the render where its undistorted ray lands) and
+// given with that distortion localizes as the undistorted photo does; the
+// localizer undistorts it per working level.
+TEST(Localizer, DistortedPhotoWithItsDistortionLocalizesLikeTheUndistortedOne) {
+  const SmallScene& f = GetSmallScene();
+  const Rigid3d truth = f.scene.query_views.images[2].cam_from_world;
+  const Image photo = Photo(f, truth);
+  PinholeCamera lens = f.camera;
+  lens.distortion.k1 = 0.08;
+  lens.distortion.k2 = -0.05;
+  lens.distortion.p1 = 0.001;
+  lens.distortion.p2 = -0.0008;
+  Image distorted(photo.width, photo.height, photo.channels);
+  for (int y = 0; y < photo.height; ++y)
+    for (int x = 0; x < photo.width; ++x) {
+      const Eigen::Vector2d ray = lens.Undistort(Eigen::Vector2d((x - lens.cx) / lens.fx, (y - lens.cy) / lens.fy));
+      const double u = std::clamp(lens.fx * ray.x() + lens.cx, 0.0, photo.width - 1.001);
+      const double v = std::clamp(lens.fy * ray.y() + lens.cy, 0.0, photo.height - 1.001);
+      const int x0 = int(u), y0 = int(v);
+      const double a = u - x0, b = v - y0;
+      for (int c = 0; c < photo.channels; ++c)
+        distorted.at(x, y, c) = float((1 - a) * (1 - b) * photo.at(x0, y0, c) + a * (1 - b) * photo.at(x0 + 1, y0, c) +
+                                      (1 - a) * b * photo.at(x0, y0 + 1, c) + a * b * photo.at(x0 + 1, y0 + 1, c));
+    }
+  // The lens moves the corners by pixels: the photo is not the render.
+  double moved = 0;
+  for (std::size_t e = 0; e < photo.data.size(); ++e) moved += std::abs(photo.data[e] - distorted.data[e]);
+  ASSERT_GT(moved / photo.data.size(), 0.01);
+
+  const Rigid3d prior = PerturbPose(truth, 0.04, 1.0, PerturbationFrame::kCameraCentre, 5);
+  const LocalizeResult plain = f.localizer->Refine(photo, f.camera, {prior}, Quick("default"));
+  const LocalizeResult through_lens = f.localizer->Refine(distorted, lens, {prior}, Quick("default"));
+  ASSERT_EQ(plain.status, QueryStatus::kOk) << plain.reason;
+  ASSERT_EQ(through_lens.status, QueryStatus::kOk) << through_lens.reason;
+  EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 0.01);
+  EXPECT_LT(AngleDeg(through_lens.cam_from_world, truth), 0.3);
+  EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 2 * CentreError(plain.cam_from_world, truth) + 0.002);
 }
 
 TEST(Localizer, IsDeterministicAcrossRunsAndThreadCounts) {
