@@ -65,11 +65,8 @@ void PrintRegionContrast(const ugs::UncertaintyMap& map, const ugs::SceneRegion&
   const auto centre = [&](std::size_t e) -> Eigen::Vector3d {
     if (const auto* cloud = std::get_if<ugs::GaussianCloud>(&map.model))
       return Eigen::Vector3d(cloud->means[3 * e], cloud->means[3 * e + 1], cloud->means[3 * e + 2]);
-    const ugs::ScaffoldGsModel& m = std::get<ugs::ScaffoldGsModel>(map.model);
-    const std::size_t a = e / m.config.n_offsets;
-    Eigen::Vector3d x;
-    for (int c = 0; c < 3; ++c) x[c] = m.anchors[3 * a + c] + m.offsets[3 * e + c] * std::exp(m.scalings[6 * a + c]);
-    return x;
+    const std::array<double, 3> x = std::get<ugs::ScaffoldGsModel>(map.model).NeuralGaussianCentre(e);
+    return Eigen::Vector3d(x[0], x[1], x[2]);
   };
   for (std::size_t e = 0; e < map.uncertainty.size(); ++e)
     if (seen[e]) (region.box.Contains(centre(e)) ? inside : outside).push_back(map.uncertainty[e]);

@@ -98,6 +98,14 @@ std::string ScaffoldGsModel::Validate() const {
   return {};
 }
 
+std::array<double, 3> ScaffoldGsModel::NeuralGaussianCentre(std::size_t e) const {
+  const std::size_t a = e / static_cast<std::size_t>(config.n_offsets);
+  std::array<double, 3> x;
+  for (int c = 0; c < 3; ++c)
+    x[c] = double(anchors[3 * a + c]) + double(offsets[3 * e + c]) * std::exp(double(scalings[6 * a + c]));
+  return x;
+}
+
 std::size_t ScaffoldGsModel::ByteSize() const {
   std::size_t floats = anchors.size() + offsets.size() + features.size() + scalings.size() + rotations.size() +
                        opacity_logits.size() + appearance_embedding.size();

@@ -166,16 +166,6 @@ std::vector<float> BakeScaffoldValues(const ScaffoldGsModel& model, const std::v
   return uncertainty;
 }
 
-// The centre of neural Gaussian e: anchor + offset * exp(scaling[0:3]), as
-// the decoder places it.
-Eigen::Vector3d NeuralGaussianCentre(const ScaffoldGsModel& model, std::size_t e) {
-  const std::size_t a = e / model.config.n_offsets;
-  Eigen::Vector3d x;
-  for (int c = 0; c < 3; ++c)
-    x[c] = model.anchors[3 * a + c] + double(model.offsets[3 * e + c]) * std::exp(double(model.scalings[6 * a + c]));
-  return x;
-}
-
 // Exact nearest neighbour among a cloud's means within a radius, over a hash
 // grid of that cell size (27 cells per query).
 class NearestMean {
@@ -228,7 +218,8 @@ std::vector<EvidenceClass> ClassifyNeuralGaussians(const ScaffoldGsModel& model,
   const NearestMean nearest(scene.clean, options.surface_distance);
   std::vector<EvidenceClass> classes(model.num_neural_gaussians(), EvidenceClass::kOther);
   for (std::size_t e = 0; e < classes.size(); ++e) {
-    const long i = nearest.Find(NeuralGaussianCentre(model, e));
+    const std::array<double, 3> centre = model.NeuralGaussianCentre(e);
+    const long i = nearest.Find(Eigen::Vector3d(centre[0], centre[1], centre[2]));
     if (i < 0) continue;
     EvidenceClass c = clean_classes[i];
     if (uninformed[e]) c = c == EvidenceClass::kRegion ? EvidenceClass::kRegionOther

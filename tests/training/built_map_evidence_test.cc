@@ -111,7 +111,9 @@ TEST_F(BuiltMapEvidenceTest, UninformedNeuralGaussiansHaveTheDampingsVariance) {
   std::size_t uninformed = 0;
   for (std::size_t el = 0; el < e.uncertainty.size(); ++el) {
     uninformed += e.uninformed[el];
-    if (e.uninformed[el]) ASSERT_GE(e.uncertainty[el], 0.999 * 3 / lambda) << el;
+    if (e.uninformed[el]) {
+      ASSERT_GE(e.uncertainty[el], 0.999 * 3 / lambda) << el;
+    }
   }
   EXPECT_EQ(uninformed, e.map_uninformed_elements);
   EXPECT_GT(uninformed, 0u);

@@ -8,22 +8,14 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "numpy_median.h"
+
 namespace ugs {
 namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-// numpy's median (the mean of the two middle values for even counts), which
-// GS-CPR's and ACE's scripts report; infinities sort last.
-double Median(std::vector<double> values) {
-  if (values.empty()) return kInfinity;
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  const double upper = values[mid];
-  if (values.size() % 2 == 1) return upper;
-  const double lower = *std::max_element(values.begin(), values.begin() + mid);
-  return 0.5 * (lower + upper);
-}
+using eval_internal::NumpyMedian;
 
 // errors[i] with usable[i]: a pose that may count for recall.
 EvalStats Statistics(const std::vector<PoseError>& errors, const std::vector<bool>& usable,
@@ -35,8 +27,8 @@ EvalStats Statistics(const std::vector<PoseError>& errors, const std::vector<boo
     translations.push_back(e.translation_m);
     rotations.push_back(e.rotation_deg);
   }
-  stats.median_translation_m = Median(translations);
-  stats.median_rotation_deg = Median(rotations);
+  stats.median_translation_m = NumpyMedian(translations);
+  stats.median_rotation_deg = NumpyMedian(rotations);
   for (const RecallThreshold& threshold : thresholds) {
     std::size_t hits = 0;
     for (std::size_t i = 0; i < errors.size(); ++i) hits += usable[i] && WithinThreshold(errors[i], threshold);
@@ -67,7 +59,7 @@ std::vector<StageTime> MedianStageTimes(const ResultSet& results) {
     }
   }
   std::vector<StageTime> medians;
-  for (const std::string& stage : order) medians.push_back({stage, Median(times[stage])});
+  for (const std::string& stage : order) medians.push_back({stage, NumpyMedian(times[stage])});
   return medians;
 }
 

@@ -5,19 +5,10 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "numpy_median.h"
+
 namespace ugs {
-namespace {
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  const std::size_t k = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  const double upper = values[k];
-  if (values.size() % 2) return upper;
-  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + k));
-}
-
-}  // namespace
+using eval_internal::NumpyMedian;
 
 CameraToObject EstimateCameraToObject(const std::vector<Rigid3d>& cam_from_world) {
   if (cam_from_world.size() < 2)
@@ -54,7 +45,7 @@ CameraToObject EstimateCameraToObject(const std::vector<Rigid3d>& cam_from_world
   if (out.fraction_in_front < 0.5)
     throw std::invalid_argument("camera-to-object distance: the point nearest the optical axes is behind most "
                                 "cameras (the capture does not look at one place)");
-  out.median_distance = Median(distances);
+  out.median_distance = NumpyMedian(distances);
   return out;
 }
 
@@ -83,8 +74,8 @@ PriorScaleToScene ScalePriorsToScene(const PriorErrorDistribution& distribution,
     relative.push_back(e / source_distance[distribution.source_of_error[i]]);
     absolute.push_back(e);
   }
-  out.dataset_relative_error = Median(relative);
-  out.dataset_median_error_m = Median(absolute);
+  out.dataset_relative_error = NumpyMedian(relative);
+  out.dataset_median_error_m = NumpyMedian(absolute);
   out.scene_distance = EstimateCameraToObject(scene_cam_from_world).median_distance;
   if (!(out.dataset_median_error_m > 0))
     throw std::invalid_argument("scale to scene: the distribution's median translation error is 0");

@@ -8,6 +8,7 @@
 // in the render library (ugs/render/scaffold_decoder.h).
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <string>
 #include <vector>
@@ -83,6 +84,10 @@ struct ScaffoldGsModel {
   // The elements of per-neural-Gaussian arrays (baked uncertainty, Fisher):
   // element a * k + j is anchor a's offset j.
   std::size_t num_neural_gaussians() const { return num_anchors() * static_cast<std::size_t>(config.n_offsets); }
+  // Where the decoder places neural Gaussian e = a * k + j, in double:
+  // anchor + offset_j * exp(scaling[0:3]) (the decoder's own float
+  // arithmetic rounds the same expression).
+  std::array<double, 3> NeuralGaussianCentre(std::size_t e) const;
 
   // Empty string when the config is valid, every array has the size the
   // anchor count and config imply, every MLP has the shapes the config implies
