@@ -34,7 +34,8 @@ ugs_localizer_module(ugs_eval
   LINK PUBLIC ugs_formats_cameras PRIVATE nlohmann_json::nlohmann_json)
 # ugs_localizer: lifting, particle refinement, the Localizer API.
 ugs_localizer_module(ugs_localizer
-  SOURCES src/localize/correspondences.cc src/localize/lifting.cc src/localize/localize_options.cc
+  SOURCES src/localize/appearance.cc src/localize/correspondences.cc src/localize/lifting.cc
+          src/localize/localize_options.cc
           src/localize/localizer.cc src/localize/particles.cc src/localize/photometric_alignment.cc
           src/localize/ssim.cc
   LINK PUBLIC ugs_render ugs_pnp ugs_match ugs_formats PRIVATE ${OpenCV_LIBS} TBB::tbb)

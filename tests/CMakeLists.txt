@@ -69,7 +69,8 @@ ugs_test_executable(eval_tests
   LINK ugs_eval nlohmann_json::nlohmann_json)
 add_dependencies(eval_tests ugs-make-queries)
 ugs_test_executable(localize_tests
-  SOURCES localize/embedding_example_test.cc localize/lifting_test.cc localize/localizer_test.cc
+  SOURCES localize/appearance_test.cc localize/embedding_example_test.cc localize/lifting_test.cc
+          localize/localizer_test.cc
           localize/particles_test.cc localize/photometric_alignment_test.cc localize/scaffold_localize_test.cc
           localize/small_scene.cc
           localize/ugs_loc_cli_test.cc

@@ -188,7 +188,9 @@ int main(int argc, char** argv) {
   app.add_option("--scale", scale, "Scale of the drawn translation errors")->capture_default_str();
   app.add_option("--draws", draws, "Priors drawn per query view (each a separate query)")->capture_default_str();
   app.add_option("--configs", configs, "Comma-separated named configurations")->capture_default_str();
-  app.add_flag("--ablation", ablation, "Also the module ablation: neither, UPnP only, MCR only, both; and the default without its photometric fallback");
+  app.add_flag("--ablation", ablation,
+               "Also the module ablation (UPnP at the paper's beta 2): neither, UPnP only, MCR only, both; and "
+               "the default without its photometric fallback and without its low-confidence verification");
   app.add_flag("--particles", particle_sweep, "Also the default with 2, 4, 8 and 16 particles");
   app.add_flag("--flat", uniform_uncertainty, "Localize against the map without its baked uncertainty");
   app.add_option("--max-queries", max_queries, "Use only the first N query views (0: all)");
@@ -297,24 +299,28 @@ int main(int argc, char** argv) {
   std::vector<Variant> variants;
   for (const std::string& name : Split(configs)) variants.push_back({name, ugs::NamedLocalizeConfig(name)});
   if (ablation) {
-    // On top of the default: UPnP off = beta 0 (the same LO-RANSAC with
-    // uniform weights); MCR off = one particle, one iteration at the last width.
+    // On top of the default (ugs/localize/localize_options.h), the
+    // uncertainty-guided PnP at the paper's beta.
     ugs::LocalizeOptions both = ugs::NamedLocalizeConfig("default");
+    ugs::EnableUncertaintyWeights(&both);
     ugs::LocalizeOptions mcr_only = both;
-    mcr_only.upnp.beta = 0;
+    ugs::DisableUncertaintyWeights(&mcr_only);
     ugs::LocalizeOptions upnp_only = both;
-    upnp_only.num_particles = 1;
-    upnp_only.iterations = {both.iterations.back()};
+    ugs::DisableMonteCarloRefinement(&upnp_only);
     ugs::LocalizeOptions neither = upnp_only;
-    neither.upnp.beta = 0;
+    ugs::DisableUncertaintyWeights(&neither);
     variants.push_back({"neither", neither});
     variants.push_back({"upnp-only", upnp_only});
     variants.push_back({"mcr-only", mcr_only});
     variants.push_back({"both", both});
     // And the default without its photometric fallback (docs/localization.md).
-    ugs::LocalizeOptions no_photometric = both;
+    ugs::LocalizeOptions no_photometric = ugs::NamedLocalizeConfig("default");
     no_photometric.photometric_fallback = false;
     variants.push_back({"no-photometric", no_photometric});
+    // And without checking poses short of `ok` against the prior's support.
+    ugs::LocalizeOptions no_verify = ugs::NamedLocalizeConfig("default");
+    no_verify.verify_low_confidence = false;
+    variants.push_back({"no-verify", no_verify});
   }
   if (particle_sweep) {
     for (int m : {2, 4, 8, 16}) {

@@ -6,13 +6,19 @@
 //   rotation errors of the priors and of each result file (log axes).
 //
 //   ugs-localization-figures --map MAP --queries Q.json --results R.json [--compare R2.json ...]
-//                            [--query NAME] [--units-per-metre U] [--width W] --out DIR
-// Not yet: the matches' inliers over the uncertainty map (the localizer's
-// trace holds counts, not the correspondences).
+//                            [--query NAME] [--units-per-metre U] [--width W] [--config C] [--seed S]
+//                            --out DIR
+// - For the same query: the map's rendered uncertainty at the refined pose
+//   (the paper's Eq. 7 composite, colour-mapped), with the final particle's
+//   correspondences over it: inliers green, outliers red. The localizer is
+//   run once more for that query (--config, seeded), keeping its
+//   correspondences; the run's pose is the one drawn.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
+#include <cctype>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <limits>
@@ -26,6 +32,7 @@
 #include "ugs/formats/map_source.h"
 #include "ugs/formats/queries.h"
 #include "ugs/formats/results.h"
+#include "ugs/localizer.h"
 #include "ugs/render/view_gaussians.h"
 
 namespace {
@@ -55,6 +62,79 @@ cv::Mat DiagonalSplit(const cv::Mat& photo, const cv::Mat& render, const std::st
   cv::putText(out, "render", {w - 64, h - 10}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255}, 1, cv::LINE_AA);
   cv::rectangle(out, {0, h - 40}, {std::min(w, 8 + 7 * int(caption.size())), h - 24}, {0, 0, 0}, cv::FILLED);
   cv::putText(out, caption, {4, h - 28}, cv::FONT_HERSHEY_SIMPLEX, 0.38, {255, 255, 255}, 1, cv::LINE_AA);
+  return out;
+}
+
+// A label as a file name part: letters, digits, '-' and '_' kept, the rest '_'.
+std::string FileSafe(const std::string& label) {
+  std::string out = label;
+  for (char& c : out)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') c = '_';
+  return out;
+}
+
+// The rendered uncertainty U colour-mapped (viridis on a log scale, from its
+// 5th to its 95th percentile over the pixels the map covers: U spans orders
+// of magnitude; uncovered pixels grey),
+// the correspondences drawn over it (inliers green discs, outliers red
+// crosses), and a colour bar with its scale.
+cv::Mat UncertaintyPicture(const ugs::RenderResult& render, const std::vector<float>& u,
+                           const std::vector<ugs::ResultCorrespondence>& correspondences,
+                           const ugs::PinholeCamera& query_camera, const ugs::PinholeCamera& picture_camera,
+                           const std::string& caption) {
+  const int w = render.width, h = render.height;
+  std::vector<float> covered;
+  for (std::size_t i = 0; i < u.size(); ++i)
+    if (render.alpha[i] >= 0.5f) covered.push_back(u[i]);
+  double lo = 0, hi = 1;
+  if (!covered.empty()) {
+    std::sort(covered.begin(), covered.end());
+    lo = covered[covered.size() * 5 / 100];
+    hi = covered[std::min(covered.size() - 1, covered.size() * 95 / 100)];
+  }
+  lo = std::max(lo, 1e-12);
+  if (!(hi > lo)) hi = 2 * lo;
+  const double log_lo = std::log(lo), log_range = std::log(hi) - log_lo;
+  cv::Mat level(h, w, CV_8UC1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      level.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(
+          255.0 * (std::log(std::max<double>(u[std::size_t(y) * w + x], lo)) - log_lo) / log_range);
+  cv::Mat picture;
+  cv::applyColorMap(level, picture, cv::COLORMAP_VIRIDIS);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (render.alpha[std::size_t(y) * w + x] < 0.5f) picture.at<cv::Vec3b>(y, x) = {90, 90, 90};
+  int inliers = 0;
+  for (const ugs::ResultCorrespondence& c : correspondences) {
+    // From the query's pixels to the picture's, through the normalised plane.
+    const double x = (c.point2D.x() - query_camera.cx) / query_camera.fx * picture_camera.fx + picture_camera.cx;
+    const double y = (c.point2D.y() - query_camera.cy) / query_camera.fy * picture_camera.fy + picture_camera.cy;
+    const cv::Point p(int(std::lround(x)), int(std::lround(y)));
+    if (c.inlier) {
+      ++inliers;
+      cv::circle(picture, p, 2, {60, 220, 60}, cv::FILLED, cv::LINE_AA);
+    } else {
+      cv::drawMarker(picture, p, {40, 40, 230}, cv::MARKER_CROSS, 5, 1, cv::LINE_AA);
+    }
+  }
+  // The colour bar under the picture.
+  cv::Mat out(h + 44, w, CV_8UC3, cv::Scalar(255, 255, 255));
+  picture.copyTo(out(cv::Rect(0, 0, w, h)));
+  cv::Mat ramp(1, 256, CV_8UC1);
+  for (int i = 0; i < 256; ++i) ramp.at<uint8_t>(0, i) = uint8_t(i);
+  cv::Mat bar;
+  cv::applyColorMap(ramp, bar, cv::COLORMAP_VIRIDIS);
+  cv::resize(bar, bar, {w - 16, 8}, 0, 0, cv::INTER_NEAREST);
+  bar.copyTo(out(cv::Rect(8, h + 4, w - 16, 8)));
+  char text[64];
+  std::snprintf(text, sizeof(text), "U %.3g (log scale)", lo);
+  cv::putText(out, text, {8, h + 24}, cv::FONT_HERSHEY_SIMPLEX, 0.35, {0, 0, 0}, 1, cv::LINE_AA);
+  std::snprintf(text, sizeof(text), "%.3g", hi);
+  cv::putText(out, text, {w - 8 - 7 * int(std::strlen(text)), h + 24}, cv::FONT_HERSHEY_SIMPLEX, 0.35, {0, 0, 0}, 1,
+              cv::LINE_AA);
+  std::snprintf(text, sizeof(text), "%d inliers (green) of %zu", inliers, correspondences.size());
+  cv::putText(out, caption + ", " + text, {8, h + 38}, cv::FONT_HERSHEY_SIMPLEX, 0.35, {0, 0, 0}, 1, cv::LINE_AA);
   return out;
 }
 
@@ -126,6 +206,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> compare;
   double units_per_metre = 1;
   int width = 360;
+  std::string config = "default";
+  uint64_t seed = 1;
   app.add_option("--map", map_path, "The map the results were localized against")->required();
   app.add_option("--queries", queries_path, "Q.json with ground truth")->required();
   app.add_option("--results", results_path, "R.json")->required();
@@ -133,6 +215,8 @@ int main(int argc, char** argv) {
   app.add_option("--query", query_name, "The query of the split pictures (default: the one whose prior is farthest off)");
   app.add_option("--units-per-metre", units_per_metre, "Map units per metre (errors in cm of metres)");
   app.add_option("--width", width, "Width of the split pictures in pixels");
+  app.add_option("--config", config, "Configuration of the run whose correspondences are drawn")->capture_default_str();
+  app.add_option("--seed", seed, "Seed of that run")->capture_default_str();
   app.add_option("--out", out_dir, "Folder for the PNGs")->required();
   CLI11_PARSE(app, argc, argv);
   try {
@@ -187,7 +271,8 @@ int main(int argc, char** argv) {
     }
     if (query == queries.queries.end() && query_name.empty()) query = queries.queries.begin();
     if (query == queries.queries.end()) throw std::invalid_argument("--query " + query_name + " is not in " + queries_path);
-    const ugs::SplatModel model = ugs::ReadMapSource(map_path).model;
+    const ugs::UncertaintyMap map = ugs::ReadMapSource(map_path);
+    const ugs::SplatModel& model = map.model;
     const ugs::PinholeCamera pinhole = query->camera.WithoutDistortion().Scaled(std::min(width, query->camera.width));
     const ugs::Image photo = ugs::ResizeImage(ugs::UndistortImage(ugs::ReadImage(query->image_path), query->camera),
                                               pinhole.width, pinhole.height);
@@ -214,7 +299,36 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < results.size(); ++k) {
       const auto it = std::find_if(results[k].results.begin(), results[k].results.end(),
                                    [&](const ugs::QueryResult& r) { return r.name == query->name; });
-      if (it != results[k].results.end()) picture(it->cam_from_world, series[k + 1].label, series[k + 1].label);
+      if (it != results[k].results.end())
+        picture(it->cam_from_world, series[k + 1].label, FileSafe(series[k + 1].label));
+    }
+
+    // The correspondences over the uncertainty, from one more run.
+    if (!query->priors.empty()) {
+      ugs::LocalizeOptions options = ugs::NamedLocalizeConfig(config);
+      ugs::ScaleDistancesToMapUnits(units_per_metre, &options);
+      options.seed = seed;
+      options.keep_correspondences = true;
+      std::vector<ugs::Rigid3d> priors;
+      for (const ugs::PosePrior& p : query->priors) priors.push_back(p.cam_from_world);
+      const ugs::Localizer localizer(map);
+      const ugs::LocalizeResult r = localizer.Refine(ugs::ReadImage(query->image_path), query->camera, priors, options);
+      std::vector<float> u;
+      if (map.uncertainty.empty()) {
+        renderer.Render(model, pinhole, r.cam_from_world, ugs::RenderOptions{}, &render);
+        u.assign(std::size_t(render.width) * render.height, 0.f);
+      } else {
+        renderer.RenderWithUncertainty(model, map.uncertainty, pinhole, r.cam_from_world, ugs::RenderOptions{},
+                                       ugs::UncertaintyComposite::kPaperEq7, &render, &u);
+      }
+      const ugs::PinholeCamera full = query->camera.WithoutDistortion();
+      char caption[160];
+      std::snprintf(caption, sizeof(caption), "%s, %s", config.c_str(), ugs::QueryStatusName(r.status));
+      const std::string path = stem + "_inliers_over_uncertainty.png";
+      if (!cv::imwrite(path, UncertaintyPicture(render, u, r.correspondences, full, pinhole, caption)))
+        throw std::runtime_error(path + ": cannot be written");
+      std::printf("wrote %s (%s, %zu correspondences%s)\n", path.c_str(), caption, r.correspondences.size(),
+                  map.uncertainty.empty() ? ", the map has no uncertainty" : "");
     }
     std::printf("wrote %s\n", (fs::path(out_dir) / "error_cdf.png").string().c_str());
   } catch (const std::exception& e) {

@@ -5,6 +5,9 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -16,6 +19,7 @@
 #include "ugs/eval/query_builder.h"
 #include "ugs/eval/scene_scale.h"
 #include "ugs/formats/camera_set.h"
+#include "ugs/formats/image.h"
 #include "ugs/formats/queries.h"
 #include "ugs/formats/split.h"
 
@@ -112,6 +116,54 @@ void UndistortQueries(const std::string& folder, ugs::QuerySet* set) {
   }
 }
 
+// Another exposure and white balance than the map was trained with:
+// out = clamp(gain_c * in^gamma + offset_c) on [0, 1] values, c in r, g, b.
+struct Exposure {
+  std::array<double, 3> gain{1, 1, 1}, offset{0, 0, 0};
+  double gamma = 1;
+};
+
+// "GR,GG,GB,OR,OG,OB,GAMMA" (seven numbers); throws naming the value.
+Exposure ParseExposure(const std::string& text) {
+  std::vector<double> v;
+  std::stringstream s(text);
+  std::string item;
+  while (std::getline(s, item, ',')) {
+    std::size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(x))
+      throw std::invalid_argument("--exposure: \"" + item + "\" is not a number (in \"" + text + "\")");
+    v.push_back(x);
+  }
+  if (v.size() != 7 || v[0] <= 0 || v[1] <= 0 || v[2] <= 0 || v[6] <= 0)
+    throw std::invalid_argument("--exposure must be seven numbers GR,GG,GB,OR,OG,OB,GAMMA with positive gains and "
+                                "gamma, got \"" + text + "\"");
+  return {{v[0], v[1], v[2]}, {v[3], v[4], v[5]}, v[6]};
+}
+
+// Each query's photo re-exposed (a robustness experiment: the photo taken
+// at another exposure and white balance than the training photos), written
+// as DIR/<stem>.png; the queries then name those (the camera is unchanged).
+void ReexposeQueries(const std::string& folder, const Exposure& exposure, ugs::QuerySet* set) {
+  fs::create_directories(folder);
+  for (ugs::Query& query : set->queries) {
+    ugs::Image photo = ugs::ReadImage(query.image_path);
+    for (std::size_t i = 0; i < photo.data.size(); ++i) {
+      const int c = photo.channels == 3 ? int(i % 3) : 1;
+      photo.data[i] = float(std::clamp(
+          exposure.gain[c] * std::pow(double(photo.data[i]), exposure.gamma) + exposure.offset[c], 0.0, 1.0));
+    }
+    const std::string path = (fs::path(folder) / (fs::path(query.image_path).stem().string() + ".png")).string();
+    ugs::WritePng(path, photo);
+    query.image_path = fs::absolute(path).lexically_normal().string();
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -135,6 +187,12 @@ int main(int argc, char** argv) {
   app.add_option("--undistort-to", undistort_to,
                  "write each query's photo undistorted by OpenCV into this folder (PNG) and name those in the "
                  "Q.json, without distortion");
+  std::string reexpose_to, exposure_text;
+  app.add_option("--reexpose-to", reexpose_to,
+                 "write each query's photo re-exposed by --exposure into this folder (PNG) and name those in the "
+                 "Q.json: the photos as if taken at another exposure and white balance");
+  app.add_option("--exposure", exposure_text,
+                 "with --reexpose-to: GR,GG,GB,OR,OG,OB,GAMMA: out = gain * in^gamma + offset per channel, on [0, 1]");
   app.add_option("--split", split_path, "with --cameras: split.json ({\"train\": [...], \"test\": [...]}); queries "
                                         "for one of its lists only");
   app.add_option("--split-list", split_list, "which list of --split: test or train")
@@ -155,6 +213,9 @@ int main(int argc, char** argv) {
     if (const std::string problem = options.Validate(); !problem.empty()) throw std::invalid_argument(problem);
 
     if (!split_path.empty() && cameras_path.empty()) throw std::invalid_argument("--split goes with --cameras");
+    if (reexpose_to.empty() != exposure_text.empty())
+      throw std::invalid_argument("--reexpose-to and --exposure go together");
+    if (!exposure_text.empty()) ParseExposure(exposure_text);  // a bad value fails before any drawing
     std::vector<ugs::PosedImage> images;
     std::vector<ugs::Rigid3d> scene_cameras;  // the whole capture, for --scale-to-scene
     if (scene_dir.empty()) {
@@ -190,6 +251,7 @@ int main(int argc, char** argv) {
     ugs::MakeQueriesSummary summary;
     ugs::QuerySet set = ugs::MakeQueriesWithDrawnPriors(images, errors, options, &summary);
     if (!undistort_to.empty()) UndistortQueries(undistort_to, &set);
+    if (!reexpose_to.empty()) ReexposeQueries(reexpose_to, ParseExposure(exposure_text), &set);
     ugs::WriteQueries(out_path, set);
     PrintDistribution("  drawn (x" + Format("%g", options.draw.translation_scale) + " translation)",
                       ugs::ComputeErrorStats(summary.drawn_errors));

@@ -1,4 +1,4 @@
-// ugs-make-queries as a program: --split, --undistort-to, --scale-to-scene
+// ugs-make-queries as a program: --split, --undistort-to, --reexpose-to, --scale-to-scene
 // and their errors.
 #include <gtest/gtest.h>
 
@@ -123,6 +123,41 @@ TEST_F(MakeQueriesCli, UndistortToWritesUndistortedPhotosAndDropsTheDistortion) 
     for (std::size_t e = 0; e < photo.data.size(); ++e) difference += std::abs(photo.data[e] - original.data[e]);
     EXPECT_GT(difference, 1.0) << query.name;
   }
+}
+
+TEST_F(MakeQueriesCli, ReexposeToWritesReexposedPhotos) {
+  const std::string q = dir_.File("q.json"), folder = (dir_.path() / "reexposed").string();
+  const ProgramRun run = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ +
+                                            " --errors-from synthetic --seed 3 --reexpose-to " + folder +
+                                            " --exposure 0.5,0.6,0.7,0.05,0,0.02,2 --out " + q,
+                                        dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const QuerySet set = ReadQueries(q);
+  ASSERT_EQ(set.queries.size(), 2u);
+  const double gain[3] = {0.5, 0.6, 0.7}, offset[3] = {0.05, 0, 0.02};
+  for (const Query& query : set.queries) {
+    EXPECT_EQ(fs::path(query.image_path).parent_path(), fs::path(folder)) << query.image_path;
+    EXPECT_DOUBLE_EQ(query.camera.distortion.k1, 0.1);  // the camera is the photo's own
+    const Image photo = ReadImage(query.image_path);
+    const Image original = ReadImage((dir_.path() / query.name).string());
+    ASSERT_EQ(photo.data.size(), original.data.size());
+    for (std::size_t e = 0; e < photo.data.size(); ++e) {
+      const int c = int(e % 3);
+      const double expected = gain[c] * original.data[e] * original.data[e] + offset[c];
+      ASSERT_NEAR(photo.data[e], expected, 0.6 / 255) << query.name << " value " << e;
+    }
+  }
+  for (const std::string bad : {"0.5,0.6,0.7", "0.5,0.6,x,0,0,0,1", "0.5,0.6,0.7,0,0,0,-1", "0,1,1,0,0,0,1"}) {
+    const ProgramRun r = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --reexpose-to " +
+                                            folder + " --exposure " + bad + " --out " + q,
+                                        dir_);
+    EXPECT_EQ(r.exit_code, 1) << bad;
+    EXPECT_NE(r.err.find("--exposure"), std::string::npos) << bad << ": " << r.err;
+  }
+  const ProgramRun alone = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --exposure "
+                                          "1,1,1,0,0,0,1 --out " + q, dir_);
+  EXPECT_EQ(alone.exit_code, 1);
+  EXPECT_NE(alone.err.find("go together"), std::string::npos) << alone.err;
 }
 
 TEST_F(MakeQueriesCli, BadSplitsAndScalesAreOneLineErrors) {

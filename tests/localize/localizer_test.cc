@@ -42,6 +42,33 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
   }
 }
 
+// keep_correspondences returns the final particle's correspondences in the
+// query's own pixels: as many inliers as the result counts, each of them
+// reprojecting through the final pose (the best particle's PnP pose) within
+// the PnP threshold, scaled from the working width to the query's.
+TEST(Localizer, KeptCorrespondencesAreTheFinalPnpsInQueryPixels) {
+  const SmallScene& f = GetSmallScene();
+  const Rigid3d truth = f.scene.query_views.images[3].cam_from_world;
+  const Rigid3d prior = PerturbPose(truth, 0.03, 1.0, PerturbationFrame::kCameraCentre, 5);
+  LocalizeOptions o = Quick("default");
+  EXPECT_TRUE(f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o).correspondences.empty());
+  o.keep_correspondences = true;
+  const LocalizeResult r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  ASSERT_EQ(r.pose_source, PoseSource::kPnp) << r.reason;
+  ASSERT_FALSE(r.correspondences.empty());
+  const int inliers = int(std::count_if(r.correspondences.begin(), r.correspondences.end(),
+                                        [](const ResultCorrespondence& c) { return c.inlier; }));
+  EXPECT_EQ(inliers, r.num_inliers);
+  const double px = o.max_reprojection_error * f.camera.width / WorkingWidth(o.iterations.back(), f.camera.width,
+                                                                            f.camera.height);
+  for (const ResultCorrespondence& c : r.correspondences) {
+    if (!c.inlier) continue;
+    const Eigen::Vector3d x = r.cam_from_world * c.point3D_in_world;
+    const Eigen::Vector2d projected(f.camera.fx * x.x() / x.z() + f.camera.cx, f.camera.fy * x.y() / x.z() + f.camera.cy);
+    EXPECT_LT((projected - c.point2D).norm(), 1.5 * px);
+  }
+}
+
 // A photo taken through a lens: the render warped by k1, k2, p1, p2 (each
 // distorted pixel samples the render where its undistorted ray lands) and
 // given with that distortion localizes as the undistorted photo does; the
@@ -164,6 +191,49 @@ TEST(Localizer, BadInputFailsWithAReasonAndKeepsThePrior) {
   LocalizeOptions bad = o;
   bad.num_particles = 0;
   EXPECT_THROW(f.localizer->Refine(photo, f.camera, {prior}, bad), std::invalid_argument);
+}
+
+// A pose without `ok` evidence is returned only where the photo's features
+// support it more than the prior (verify_low_confidence). Here every result
+// falls short of `ok` (the inlier bar is out of reach): the PnP pose, right
+// on the clean map, is kept with its support in the reason; asked for more
+// support than any pose has, the query fails with the prior; without the
+// check the unverified pose comes back.
+TEST(Localizer, PosesWithoutOkEvidenceMustBeBetterSupportedThanThePrior) {
+  const SmallScene& f = GetSmallScene();
+  const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
+  const Rigid3d prior = PerturbPose(truth, 0.05, 1.5, PerturbationFrame::kCameraCentre, 11);
+  LocalizeOptions o = Quick("default");
+  o.ok_min_inliers = 1000000;
+  o.photometric_fallback = false;
+  LocalizeResult r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_EQ(r.status, QueryStatus::kLowConfidence);
+  EXPECT_EQ(r.pose_source, PoseSource::kPnp);
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01);
+  EXPECT_NE(r.reason.find("support (matches within 2 px at 512 px): prior"), std::string::npos) << r.reason;
+  EXPECT_TRUE(std::any_of(r.stage_times.begin(), r.stage_times.end(),
+                          [](const StageTime& s) { return s.stage == "verify"; }));
+
+  o.min_support = 1000000;
+  r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_EQ(r.status, QueryStatus::kFailed);
+  EXPECT_EQ(r.pose_source, PoseSource::kPrior);
+  EXPECT_LT(CentreError(r.cam_from_world, prior), 1e-12);
+  EXPECT_FALSE(r.covariance_valid);
+  EXPECT_NE(r.reason.find("the prior is returned"), std::string::npos) << r.reason;
+
+  o.verify_low_confidence = false;
+  r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_EQ(r.status, QueryStatus::kLowConfidence);
+  EXPECT_EQ(r.pose_source, PoseSource::kPnp);
+  EXPECT_EQ(r.reason.find("support"), std::string::npos) << r.reason;
+
+  o = Quick("default");
+  o.min_support = -1;
+  EXPECT_NE(o.Validate().find("min_support"), std::string::npos);
+  o = Quick("default");
+  o.support_width = 4;
+  EXPECT_NE(o.Validate().find("support_width"), std::string::npos);
 }
 
 TEST(LocalizeOptions, NamedConfigsAreValid) {

@@ -121,7 +121,16 @@ TEST(Localizer, FallsBackToPhotometricAlignmentWhenMatchingFails) {
   LocalizeOptions o = NamedLocalizeConfig("default");
   o.num_particles = 2;
   ASSERT_TRUE(o.photometric_fallback);
+  // With a matcher that finds nothing no feature can support the aligned
+  // pose over the prior: verified, the query fails with its prior.
+  ASSERT_TRUE(o.verify_low_confidence);
   LocalizeResult r = localizer.Refine(photo, s.camera, {prior}, o);
+  EXPECT_EQ(r.status, QueryStatus::kFailed) << r.reason;
+  EXPECT_EQ(r.pose_source, PoseSource::kPrior);
+  EXPECT_NE(r.reason.find("prior 0, photometric 0"), std::string::npos) << r.reason;
+  // Unverified, the aligned pose comes back.
+  o.verify_low_confidence = false;
+  r = localizer.Refine(photo, s.camera, {prior}, o);
   EXPECT_EQ(r.status, QueryStatus::kLowConfidence) << r.reason;
   EXPECT_NE(r.reason.find("photometric alignment"), std::string::npos) << r.reason;
   EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << r.reason;

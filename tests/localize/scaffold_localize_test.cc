@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <memory>
+#include <random>
 
 #include "small_scene.h"
 #include "ugs/gradients/scaffold_fisher.h"
@@ -110,6 +111,63 @@ TEST(ScaffoldLocalizer, EachParticleDecodesItsOwnView) {
   EXPECT_GT(renderer.view().decode_summary().num_visible_anchors, 0u);
   EXPECT_LT(renderer.view().decode_summary().num_visible_anchors,
             std::get<ScaffoldGsModel>(scaffold.model()).num_anchors());
+}
+
+// The Scaffold-GS map given a per-photo appearance embedding: A = 4 more
+// inputs to the colour MLP (random weights) and 5 random rows, so that each
+// row colours the map differently, and not by a gain and offset alone.
+UncertaintyMap WithAppearanceEmbedding(int rows) {
+  UncertaintyMap map = ScaffoldMap();
+  ScaffoldGsModel& model = std::get<ScaffoldGsModel>(map.model);
+  constexpr int kA = 4;
+  LinearLayer& hidden = model.color_mlp.hidden;
+  std::mt19937 rng(17);
+  std::normal_distribution<float> normal(0.f, 1.f);
+  std::vector<float> weight;
+  for (int o = 0; o < hidden.out; ++o) {
+    weight.insert(weight.end(), hidden.weight.begin() + std::size_t(o) * hidden.in,
+                  hidden.weight.begin() + std::size_t(o + 1) * hidden.in);
+    for (int a = 0; a < kA; ++a) weight.push_back(0.6f * normal(rng));
+  }
+  hidden.weight = std::move(weight);
+  hidden.in += kA;
+  model.config.appearance_dim = kA;
+  model.num_appearance_embeddings = rows;
+  model.appearance_embedding.resize(std::size_t(rows) * kA);
+  for (float& v : model.appearance_embedding) v = normal(rng);
+  EXPECT_EQ(model.Validate(), "");
+  return map;
+}
+
+// A photo taken in the appearance of training photo 3: best-at-prior finds
+// that row from the prior, renders every particle with it, and localizes.
+TEST(ScaffoldLocalizer, BestAtPriorFindsThePhotosAppearanceRow) {
+  const SmallScene& f = GetSmallScene();
+  const Localizer scaffold(WithAppearanceEmbedding(5));
+  const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
+  RenderOptions as_photo_3;
+  as_photo_3.appearance_index = 3;
+  MapRenderer renderer;
+  RenderResult render;
+  renderer.Render(scaffold.model(), f.camera, truth, as_photo_3, &render);
+  Image photo(render.width, render.height, 3);
+  photo.data = render.rgb;
+  const Rigid3d prior = PerturbPose(truth, 0.02, 0.5, PerturbationFrame::kCameraCentre, 9);
+  LocalizeOptions o = Quick("default");
+  o.appearance_embedding = AppearanceEmbedding::kBestAtPrior;
+  const LocalizeResult r = scaffold.Refine(photo, f.camera, {prior}, o);
+  EXPECT_EQ(r.appearance_row, 3);
+  EXPECT_EQ(r.status, QueryStatus::kOk) << r.reason;
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01);
+  // The mean row is the default, and what a map without an embedding reports.
+  o.appearance_embedding = AppearanceEmbedding::kMean;
+  EXPECT_EQ(scaffold.Refine(photo, f.camera, {prior}, o).appearance_row, -1);
+  o.appearance_embedding = AppearanceEmbedding::kBestAtPrior;
+  EXPECT_EQ(Localizer(ScaffoldMap()).Refine(photo, f.camera, {prior}, o).appearance_row, -1);
+  // A row the map does not have is refused by the decoder.
+  o.appearance_embedding = AppearanceEmbedding::kMean;
+  o.render.appearance_index = 7;
+  EXPECT_THROW(scaffold.Refine(photo, f.camera, {prior}, o), std::invalid_argument);
 }
 
 TEST(ScaffoldLocalizer, InconsistentMapsAreRejected) {

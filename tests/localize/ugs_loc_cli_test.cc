@@ -150,11 +150,17 @@ TEST_F(UgsLocCli, LocalizesAQueryFileAndEvaluatesIt) {
   };
   ASSERT_EQ(figures("--query " + query), 0) << ReadText(*work_ / "figures.err");
   const std::string stem = fs::path(query).stem().string();
-  for (const std::string& file : {stem + "_prior.png", stem + "_gscpr.png", std::string("error_cdf.png")}) {
+  for (const std::string& file : {stem + "_prior.png", stem + "_gscpr.png", stem + "_inliers_over_uncertainty.png",
+                                   std::string("error_cdf.png")}) {
     const Image image = ReadImage((*work_ / "figures" / file).string());
     EXPECT_GT(image.width, 0) << file;
   }
   EXPECT_EQ(ReadImage((*work_ / "figures" / (stem + "_prior.png")).string()).width, 64);
+  // The uncertainty picture: the render's size and a colour bar below.
+  const Image split = ReadImage((*work_ / "figures" / (stem + "_prior.png")).string());
+  const Image inliers = ReadImage((*work_ / "figures" / (stem + "_inliers_over_uncertainty.png")).string());
+  EXPECT_EQ(inliers.width, split.width);
+  EXPECT_EQ(inliers.height, split.height + 44);
   EXPECT_EQ(figures("--query no_such_query"), 1);
   EXPECT_NE(ReadText(*work_ / "figures.err").find("no_such_query"), std::string::npos);
 

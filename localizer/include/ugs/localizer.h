@@ -41,6 +41,17 @@ struct ParticleTrace {
   double weight = 0;  // normalised over the iteration's particles
 };
 
+// One 2D-3D correspondence of the final particle's PnP
+// (LocalizeOptions::keep_correspondences).
+struct ResultCorrespondence {
+  // In the undistorted query camera at the query's own size (the iteration
+  // matched at its working width; the point is scaled back).
+  Eigen::Vector2d point2D = Eigen::Vector2d::Zero();
+  Eigen::Vector3d point3D_in_world = Eigen::Vector3d::Zero();
+  double uncertainty = 0;  // U at its render pixel (0 without a map's uncertainty)
+  bool inlier = false;
+};
+
 struct LocalizeResult {
   QueryStatus status = QueryStatus::kFailed;
   std::string reason;  // why the status is not ok (empty when ok)
@@ -57,6 +68,12 @@ struct LocalizeResult {
   // pnp, score) and wall milliseconds (prepare, iteration_N, total).
   std::vector<StageTime> stage_times;
   std::vector<ParticleTrace> particles;
+  // The correspondences of the particle the PnP pose comes from; empty
+  // unless LocalizeOptions::keep_correspondences (or no PnP pose).
+  std::vector<ResultCorrespondence> correspondences;
+  // The appearance-embedding row the renders used (-1: the mean, or a map
+  // without an embedding): LocalizeOptions::appearance_embedding.
+  int appearance_row = -1;
 };
 
 // The R.json entry of a result (formats/results.h), under the query's name.

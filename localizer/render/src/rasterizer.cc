@@ -29,6 +29,8 @@ std::string RenderOptions::Validate() const {
   if (!(covariance_dilation >= 0.0f) || !std::isfinite(covariance_dilation))
     return "covariance_dilation must be >= 0 and finite, got " + std::to_string(covariance_dilation);
   if (num_threads < 0) return "num_threads must be >= 0, got " + std::to_string(num_threads);
+  if (appearance_index < -1)
+    return "appearance_index must be -1 (the mean embedding) or a row, got " + std::to_string(appearance_index);
   return "";
 }
 

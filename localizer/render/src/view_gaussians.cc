@@ -8,6 +8,7 @@ ScaffoldDecodeOptions DecodeOptionsFor(const RenderOptions& render) {
   ScaffoldDecodeOptions options;
   options.near_plane = render.near_plane;
   options.num_threads = render.num_threads;
+  options.appearance_index = render.appearance_index;
   return options;
 }
 

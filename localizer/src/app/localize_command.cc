@@ -37,6 +37,23 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   app->add_option("--photometric", o->photometric,
                   "Photometric fallback where matching falls short: config (the config's choice), on, off")
       ->capture_default_str();
+  app->add_option("--appearance", o->appearance,
+                  "Map each render to the photo's exposure and white balance before: config (the config's "
+                  "choice), none, match (matching), score (the SSIM score), both")
+      ->capture_default_str();
+  app->add_option("--appearance-embedding", o->appearance_embedding,
+                  "Scaffold-GS maps with a per-photo appearance embedding: the row the renders use: config, mean, "
+                  "best-at-prior (the row whose render at the prior matches the photo best)")
+      ->capture_default_str();
+  app->add_option("--beta", o->beta,
+                  "The uncertainty-guided PnP's beta: weights exp(-beta Ubar) (negative: the config's; 0 is "
+                  "--no-uncertainty-weights)");
+  app->add_flag("--no-uncertainty-weights", o->no_uncertainty_weights,
+                "Ablation: the PnP-RANSAC without uncertainty (beta = 0, uniform weights)");
+  app->add_flag("--no-monte-carlo", o->no_monte_carlo,
+                "Ablation: one particle and one iteration (the config's last) instead of the particle refinement");
+  app->add_flag("--no-verify", o->no_verify,
+                "Ablation: return poses without ok evidence unverified (not checked against the prior's support)");
   app->add_option("--units-per-metre", o->units_per_metre,
                   "Map units per metre: the configs' distances (perturbation ranges, the ok bound on the centre's "
                   "sigma, the photometric search) are metres; for a map in other units (COLMAP's), give its scale")
@@ -85,6 +102,27 @@ std::ofstream OpenTrace(const std::string& path) {
   return out;
 }
 
+// The config's name and every flag that changed it, as R.json's `config`
+// (the eval's column label): "default appearance=match no-monte-carlo".
+std::string ConfigLabel(const LocalizeCommandOptions& o) {
+  std::string label = o.config;
+  if (o.particles > 0) label += " particles=" + std::to_string(o.particles);
+  if (o.iterations > 0) label += " iterations=" + std::to_string(o.iterations);
+  if (o.uncertainty != "paper") label += " uncertainty=" + o.uncertainty;
+  if (o.photometric != "config") label += " photometric=" + o.photometric;
+  if (o.appearance != "config") label += " appearance=" + o.appearance;
+  if (o.appearance_embedding != "config") label += " appearance-embedding=" + o.appearance_embedding;
+  if (o.beta >= 0) {
+    std::ostringstream beta;
+    beta << o.beta;
+    label += " beta=" + beta.str();
+  }
+  if (o.no_uncertainty_weights) label += " no-uncertainty-weights";
+  if (o.no_monte_carlo) label += " no-monte-carlo";
+  if (o.no_verify) label += " no-verify";
+  return label;
+}
+
 }  // namespace
 
 int RunLocalizeCommand(const LocalizeCommandOptions& o) {
@@ -96,6 +134,13 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   options.seed = o.seed;
   options.num_threads = o.threads;
   options.uncertainty_composite = ParseUncertaintyComposite(o.uncertainty);
+  if (o.appearance != "config") options.appearance_use = ParseAppearanceUse(o.appearance);
+  if (o.appearance_embedding != "config")
+    options.appearance_embedding = ParseAppearanceEmbedding(o.appearance_embedding);
+  if (o.beta >= 0) options.upnp.beta = o.beta;
+  if (o.no_uncertainty_weights) DisableUncertaintyWeights(&options);
+  if (o.no_monte_carlo) DisableMonteCarloRefinement(&options);
+  if (o.no_verify) options.verify_low_confidence = false;
   ScaleDistancesToMapUnits(o.units_per_metre, &options);
   if (std::string e = options.Validate(); !e.empty()) throw std::invalid_argument(e);
   FeatureOptions features;
@@ -117,7 +162,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
               << o.config << ", " << queries.queries.size() << " queries" << std::endl;
 
   ResultSet results;
-  results.config = o.config;
+  results.config = ConfigLabel(o);
   results.map = o.map_path;
   results.seed = o.seed;
   results.threads = o.threads;

@@ -23,6 +23,12 @@ struct LocalizeCommandOptions {
   std::string feature = "rootsift";
   std::string uncertainty = "paper";
   std::string photometric = "config";  // config, on or off
+  std::string appearance = "config";   // config, none, match, score or both
+  std::string appearance_embedding = "config";  // config, mean or best-at-prior
+  double beta = -1;                     // the UPnP's beta; < 0: the config's
+  bool no_uncertainty_weights = false;  // ablation: beta = 0
+  bool no_monte_carlo = false;          // ablation: one particle, the last iteration only
+  bool no_verify = false;               // ablation: low-confidence poses returned unverified
   double units_per_metre = 1.0;  // map units per metre (ScaleDistancesToMapUnits)
   bool quiet = false;
 };

@@ -30,6 +30,32 @@ const char* FinalPoseName(FinalPose pose) {
   return pose == FinalPose::kBestParticle ? "best-particle" : "weighted-mean";
 }
 
+const char* AppearanceUseName(AppearanceUse use) {
+  switch (use) {
+    case AppearanceUse::kNone: return "none";
+    case AppearanceUse::kMatching: return "match";
+    case AppearanceUse::kScoring: return "score";
+    case AppearanceUse::kBoth: return "both";
+  }
+  return "?";
+}
+
+const char* AppearanceEmbeddingName(AppearanceEmbedding embedding) {
+  return embedding == AppearanceEmbedding::kMean ? "mean" : "best-at-prior";
+}
+
+AppearanceEmbedding ParseAppearanceEmbedding(const std::string& name) {
+  for (AppearanceEmbedding e : {AppearanceEmbedding::kMean, AppearanceEmbedding::kBestAtPrior})
+    if (name == AppearanceEmbeddingName(e)) return e;
+  throw std::invalid_argument("the appearance embedding must be mean or best-at-prior, got \"" + name + "\"");
+}
+
+AppearanceUse ParseAppearanceUse(const std::string& name) {
+  for (AppearanceUse use : {AppearanceUse::kNone, AppearanceUse::kMatching, AppearanceUse::kScoring, AppearanceUse::kBoth})
+    if (name == AppearanceUseName(use)) return use;
+  throw std::invalid_argument("appearance adaptation must be none, match, score or both, got \"" + name + "\"");
+}
+
 std::string LocalizeOptions::Validate() const {
   std::ostringstream error;
   if (num_particles < 1 || num_particles > 4096) {
@@ -47,6 +73,16 @@ std::string LocalizeOptions::Validate() const {
           << " and " << ok_max_rotation_sigma_deg;
   } else if (num_threads < 0) {
     error << "num_threads must be >= 0 (0: TBB's default), got " << num_threads;
+  } else if (std::string e = appearance.Validate(); !e.empty()) {
+    error << "appearance: " << e;
+  } else if (std::string e = render.Validate(); !e.empty()) {
+    error << "render: " << e;
+  } else if (support_width < 16 || support_width > 16384) {
+    error << "support_width must be in [16, 16384], got " << support_width;
+  } else if (!(support_radius_px > 0) || !std::isfinite(support_radius_px)) {
+    error << "support_radius_px must be positive, got " << support_radius_px;
+  } else if (min_support < 0) {
+    error << "min_support must be >= 0, got " << min_support;
   }
   if (!error.str().empty()) return error.str();
   for (std::size_t i = 0; i < iterations.size(); ++i) {
@@ -156,6 +192,11 @@ LocalizeOptions Default(int iterations) {
   o.final_pose = FinalPose::kBestParticle;
   o.lifting.depth = LiftingDepth::kMedian;
   o.lifting.min_alpha = 0.5;
+  // Uniform weights: on every map measured (the built-in scene, fox well and
+  // poorly trained) the uncertainty weights (paper beta 2, or 0.5, 1, the
+  // released rule) gave no lower median than beta = 0, and usually higher
+  // (docs/localization.md, "The uncertainty-guided PnP on fox").
+  o.upnp.beta = 0;
   // Where features find too little (a poorly seen region's scrambled
   // texture), the direct alignment still finds the view's layout: +5 points
   // of 5 cm / 5 deg recall on the built-in scene, nothing for `ok` queries.
@@ -192,6 +233,14 @@ void ScaleDistancesToMapUnits(double map_units_per_metre, LocalizeOptions* optio
   options->photometric.search_translation *= s;
   options->photometric.max_translation *= s;
   options->render.near_plane *= s;
+}
+
+void EnableUncertaintyWeights(LocalizeOptions* options) { options->upnp.beta = kPaperBeta; }
+void DisableUncertaintyWeights(LocalizeOptions* options) { options->upnp.beta = 0; }
+
+void DisableMonteCarloRefinement(LocalizeOptions* options) {
+  options->num_particles = 1;
+  options->iterations = {options->iterations.back()};
 }
 
 int WorkingWidth(const IterationOptions& iteration, int query_width, int query_height) {

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <numeric>
@@ -15,6 +16,7 @@
 #include <stdexcept>
 
 #include "ugs/formats/map_source.h"
+#include "ugs/localize/appearance.h"
 #include "ugs/localize/correspondences.h"
 #include "ugs/localize/particles.h"
 #include "ugs/localize/photometric_alignment.h"
@@ -35,6 +37,7 @@ double MsSince(Clock::time_point start) {
 struct QueryLevel {
   int width = 0;
   PinholeCamera camera;  // undistorted, scaled
+  PinholeCamera query_camera;  // undistorted, at the query's size
   Image image;
   std::unique_ptr<MatcherQuery> matcher_query;
 };
@@ -48,7 +51,26 @@ struct ParticleOutcome {
   ParticleTrace trace;
   AbsolutePoseResult pnp;
   StageMs ms;
+  // LocalizeOptions::keep_correspondences only, at the level's width.
+  std::vector<ResultCorrespondence> correspondences;
 };
+
+// The lifted correspondences with the PnP's inlier flags, their 2D points
+// moved from the level camera to the query-size undistorted camera.
+std::vector<ResultCorrespondence> KeptCorrespondences(const LiftedCorrespondences& lifted,
+                                                      const std::vector<char>& inlier_mask,
+                                                      const PinholeCamera& level, const PinholeCamera& query) {
+  std::vector<ResultCorrespondence> out(lifted.size());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const Eigen::Vector2d& p = lifted.pnp.points2D[i];
+    out[i].point2D = {(p.x() - level.cx) / level.fx * query.fx + query.cx,
+                      (p.y() - level.cy) / level.fy * query.fy + query.cy};
+    out[i].point3D_in_world = lifted.pnp.points3D_in_world[i];
+    out[i].uncertainty = i < lifted.pnp.uncertainty.size() ? lifted.pnp.uncertainty[i] : 0.0;
+    out[i].inlier = i < inlier_mask.size() && inlier_mask[i];
+  }
+  return out;
+}
 
 Image ImageFromRender(const RenderResult& render) {
   Image image;
@@ -57,6 +79,13 @@ Image ImageFromRender(const RenderResult& render) {
   image.channels = 3;
   image.data = render.rgb;
   return image;
+}
+
+// The render mapped to the photo's exposure and white balance, fitted over
+// the pixels the map covers in this render.
+Image AdaptedRender(const Image& photo, const RenderResult& render, const AppearanceOptions& options) {
+  const Image image = ImageFromRender(render);
+  return ApplyAppearance(FitAppearance(photo, image, render.alpha, options), image);
 }
 
 // Checks what Refine is given; empty when usable, else the failure reason.
@@ -132,6 +161,18 @@ struct Localizer::Impl {
   bool PhotometricFallback(const Image& undistorted, const PinholeCamera& pinhole, const LocalizeOptions& options,
                            tbb::task_arena& arena, LocalizeResult* result);
 
+  // The appearance row whose render at pose, adapted to the photo, differs
+  // from it least (AppearanceEmbedding::kBestAtPrior); -1 for a map without
+  // an embedding.
+  int BestAppearanceRow(const QueryLevel& level, const Rigid3d& pose, const LocalizeOptions& options,
+                        tbb::task_arena& arena);
+
+  // Matches of the photo against the render at pose whose two pixels lie
+  // within support_radius_px (LocalizeOptions::verify_low_confidence), per
+  // pose, in parallel.
+  std::vector<int> Support(const QueryLevel& level, const std::vector<Rigid3d>& poses, const LocalizeOptions& options,
+                           tbb::task_arena& arena);
+
   ParticleOutcome RunParticle(const QueryLevel& level, const Rigid3d& start, const IterationOptions& it,
                               const LocalizeOptions& options, int render_threads, uint64_t stream_seed);
 };
@@ -159,7 +200,12 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
   out.ms.render = MsSince(t0);
 
   t0 = Clock::now();
-  const Image render_image = ImageFromRender(render);
+  const bool adapt_matching =
+      options.appearance_use == AppearanceUse::kMatching || options.appearance_use == AppearanceUse::kBoth;
+  const bool adapt_scoring =
+      options.appearance_use == AppearanceUse::kScoring || options.appearance_use == AppearanceUse::kBoth;
+  const Image render_image =
+      adapt_matching ? AdaptedRender(level.image, render, options.appearance) : ImageFromRender(render);
   std::vector<Match2D> matches = matcher->Match(*level.matcher_query, render_image);
   out.ms.match = MsSince(t0);
   out.trace.num_matches = int(matches.size());
@@ -204,6 +250,8 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
   if (out.pnp.success) {
     out.trace.refined_cam_from_world = out.pnp.cam_from_world;
     out.trace.num_inliers = out.pnp.num_inliers;
+    if (options.keep_correspondences)
+      out.correspondences = KeptCorrespondences(lifted, out.pnp.inlier_mask, level.camera, level.query_camera);
   }
 
   t0 = Clock::now();
@@ -211,7 +259,9 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
     if (it.score == ParticleScore::kSsim4) {
       RenderResult rerender;
       renderer->Render(map.model, level.camera, out.pnp.cam_from_world, render_options, &rerender);
-      const double ssim = std::max(0.0, MeanSsim(level.image, ImageFromRender(rerender)));
+      const Image compared =
+          adapt_scoring ? AdaptedRender(level.image, rerender, options.appearance) : ImageFromRender(rerender);
+      const double ssim = std::max(0.0, MeanSsim(level.image, compared));
       out.trace.score = ssim * ssim * ssim * ssim;
     } else {
       out.trace.score = ScoreCorrespondences(lifted, out.pnp.inlier_mask, it.score, options.upnp);
@@ -220,6 +270,61 @@ ParticleOutcome Localizer::Impl::RunParticle(const QueryLevel& level, const Rigi
   out.ms.score = MsSince(t0);
   Return(std::move(renderer));
   return out;
+}
+
+int Localizer::Impl::BestAppearanceRow(const QueryLevel& level, const Rigid3d& pose, const LocalizeOptions& options,
+                                        tbb::task_arena& arena) {
+  const auto* scaffold = std::get_if<ScaffoldGsModel>(&map.model);
+  if (scaffold == nullptr || scaffold->config.appearance_dim <= 0) return -1;
+  const int rows = scaffold->num_appearance_embeddings;
+  std::vector<double> difference(rows, std::numeric_limits<double>::infinity());
+  arena.execute([&] {
+    tbb::parallel_for(0, rows, [&](int row) {
+      RenderOptions render_options = options.render;
+      render_options.num_threads = 1;
+      render_options.appearance_index = row;
+      std::unique_ptr<MapRenderer> renderer = Borrow();
+      RenderResult render;
+      renderer->Render(map.model, level.camera, pose, render_options, &render);
+      Return(std::move(renderer));
+      const Image adapted = AdaptedRender(level.image, render, options.appearance);
+      const int c = level.image.channels;
+      double sum = 0;
+      std::size_t count = 0;
+      for (std::size_t i = 0; i < render.alpha.size(); ++i) {
+        if (render.alpha[i] < options.appearance.min_alpha) continue;
+        for (int k = 0; k < c; ++k)
+          sum += std::abs(level.image.data[i * c + k] -
+                          (c == 3 ? adapted.data[3 * i + k]
+                                  : 0.299f * adapted.data[3 * i] + 0.587f * adapted.data[3 * i + 1] +
+                                        0.114f * adapted.data[3 * i + 2]));
+        ++count;
+      }
+      if (count > 0) difference[row] = sum / (count * c);
+    });
+  });
+  const int best = int(std::min_element(difference.begin(), difference.end()) - difference.begin());
+  return std::isfinite(difference[best]) ? best : -1;
+}
+
+std::vector<int> Localizer::Impl::Support(const QueryLevel& level, const std::vector<Rigid3d>& poses,
+                                         const LocalizeOptions& options, tbb::task_arena& arena) {
+  std::vector<int> support(poses.size(), 0);
+  const bool adapt = options.appearance_use == AppearanceUse::kMatching || options.appearance_use == AppearanceUse::kBoth;
+  arena.execute([&] {
+    tbb::parallel_for(0, int(poses.size()), [&](int k) {
+      RenderOptions render_options = options.render;
+      render_options.num_threads = 1;
+      std::unique_ptr<MapRenderer> renderer = Borrow();
+      RenderResult render;
+      renderer->Render(map.model, level.camera, poses[k], render_options, &render);
+      Return(std::move(renderer));
+      const Image image = adapt ? AdaptedRender(level.image, render, options.appearance) : ImageFromRender(render);
+      for (const Match2D& m : matcher->Match(*level.matcher_query, image))
+        support[k] += (m.query_pixel - m.render_pixel).norm() <= options.support_radius_px;
+    });
+  });
+  return support;
 }
 
 bool Localizer::Impl::PhotometricFallback(const Image& undistorted, const PinholeCamera& pinhole,
@@ -292,8 +397,16 @@ bool Localizer::has_uncertainty() const { return impl_->has_uncertainty(); }
 const Matcher& Localizer::matcher() const { return *impl_->matcher; }
 
 LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera, const std::vector<Rigid3d>& priors,
-                                 const LocalizeOptions& options) const {
-  if (std::string e = options.Validate(); !e.empty()) throw std::invalid_argument("LocalizeOptions: " + e);
+                                 const LocalizeOptions& requested) const {
+  if (std::string e = requested.Validate(); !e.empty()) throw std::invalid_argument("LocalizeOptions: " + e);
+  if (const auto* scaffold = std::get_if<ScaffoldGsModel>(&impl_->map.model);
+      scaffold && scaffold->config.appearance_dim > 0 &&
+      requested.render.appearance_index >= scaffold->num_appearance_embeddings)
+    throw std::invalid_argument("LocalizeOptions: render.appearance_index " +
+                                std::to_string(requested.render.appearance_index) + " is not a row of the map's " +
+                                std::to_string(scaffold->num_appearance_embeddings) + " appearance embeddings");
+  // Copied: the appearance row chosen for this query goes into its renders.
+  LocalizeOptions options = requested;
   const auto total_start = Clock::now();
   LocalizeResult result;
   std::string dropped;
@@ -313,22 +426,51 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   if (std::string e = CheckQuery(image, camera); !e.empty()) return fail(e);
   if (NumElements(impl_->map.model) == 0) return fail("the map holds no Gaussians");
 
+  tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
   // Undistort once, then one level per distinct working width.
   auto t0 = Clock::now();
   const PinholeCamera pinhole = camera.WithoutDistortion();
   const Image undistorted = camera.distortion.IsZero() ? image : UndistortImage(image, camera);
   std::map<int, QueryLevel> levels;
-  for (const IterationOptions& it : options.iterations) {
-    const int width = WorkingWidth(it, camera.width, camera.height);
-    if (levels.count(width)) continue;
+  const auto level_at = [&](int width) -> const QueryLevel& {
+    auto it = levels.find(width);
+    if (it != levels.end()) return it->second;
     QueryLevel level;
     level.width = width;
     level.camera = width == camera.width ? pinhole : pinhole.Scaled(width);
+    level.query_camera = pinhole;
     level.image = width == camera.width ? undistorted : ResizeImage(undistorted, width, level.camera.height);
     level.matcher_query = impl_->matcher->Prepare(level.image);
-    levels.emplace(width, std::move(level));
-  }
+    return levels.emplace(width, std::move(level)).first->second;
+  };
+  for (const IterationOptions& it : options.iterations) level_at(WorkingWidth(it, camera.width, camera.height));
   result.stage_times.push_back({"prepare", MsSince(t0)});
+
+  // A pose without `ok` evidence against the prior it came from
+  // (verify_low_confidence): candidates after the prior, in order; the
+  // best supported is kept (the earliest on ties), and the prior makes the
+  // query `failed`. Returns the index kept.
+  const auto keep_best_supported = [&](const Rigid3d& prior, const std::vector<std::pair<Rigid3d, const char*>>& others) {
+    const auto verify_start = Clock::now();
+    IterationOptions support_level;
+    support_level.width = options.support_width;
+    std::vector<Rigid3d> poses = {prior};
+    for (const auto& [pose, what] : others) poses.push_back(pose);
+    const std::vector<int> support =
+        impl_->Support(level_at(WorkingWidth(support_level, camera.width, camera.height)), poses, options, arena);
+    int best = 0;
+    for (std::size_t k = 1; k < support.size(); ++k)
+      if (support[k] > support[best] && support[k] >= support[0] + options.min_support) best = int(k);
+    std::ostringstream note;
+    note << "support (matches within " << options.support_radius_px << " px at " << options.support_width
+         << " px): prior " << support[0];
+    for (std::size_t k = 0; k < others.size(); ++k) note << ", " << others[k].second << " " << support[k + 1];
+    if (best == 0)
+      note << ": no pose supported by " << options.min_support << " more than the prior, the prior is returned";
+    result.reason += (result.reason.empty() ? "" : "; ") + note.str();
+    result.stage_times.push_back({"verify", MsSince(verify_start)});
+    return best;
+  };
 
   // Initial particles, dealt to the priors in turn.
   const int num_priors = int(usable.size());
@@ -345,7 +487,13 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
                                      options.perturbation_frame, MixSeed(options.seed, 0, m, 2));
   }
 
-  tbb::task_arena arena(options.num_threads > 0 ? options.num_threads : tbb::task_arena::automatic);
+  if (options.appearance_embedding == AppearanceEmbedding::kBestAtPrior) {
+    t0 = Clock::now();
+    const QueryLevel& first = levels.at(WorkingWidth(options.iterations.front(), camera.width, camera.height));
+    result.appearance_row = impl_->BestAppearanceRow(first, usable.front().second, options, arena);
+    options.render.appearance_index = result.appearance_row;
+    result.stage_times.push_back({"appearance_row", MsSince(t0)});
+  }
   const int render_threads = num_particles == 1 ? options.num_threads : 1;
   StageMs stage_sum;
   std::vector<ParticleOutcome> outcomes;
@@ -433,7 +581,13 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
     if (!options.photometric_fallback) return fail(reason);
     result.reason = reason;
     // Adopted, the aligned pose is an estimate without PnP evidence.
-    const bool adopted = impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
+    const Rigid3d prior = result.cam_from_world;
+    bool adopted = impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
+    if (adopted && options.verify_low_confidence && keep_best_supported(prior, {{result.cam_from_world, "photometric"}}) == 0) {
+      result.cam_from_world = prior;
+      result.pose_source = PoseSource::kPrior;
+      adopted = false;
+    }
     result.status = adopted ? QueryStatus::kLowConfidence : QueryStatus::kFailed;
     if (!dropped.empty()) result.reason += "; " + dropped;
     result.stage_times.push_back({"total", MsSince(total_start)});
@@ -455,6 +609,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   result.covariance_valid = winner.pnp.covariance_valid;
   result.cam_from_world = winner.pnp.cam_from_world;
   result.pose_source = PoseSource::kPnp;
+  result.correspondences = winner.correspondences;
   if (options.final_pose == FinalPose::kWeightedMean) {
     std::vector<Rigid3d> poses;
     std::vector<double> weights;
@@ -487,8 +642,33 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   }
   result.reason = why.str();
   result.status = why.str().empty() ? QueryStatus::kOk : QueryStatus::kLowConfidence;
-  if (result.status != QueryStatus::kOk && options.photometric_fallback)
-    impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
+  if (result.status != QueryStatus::kOk) {
+    const LocalizeResult particle = result;  // its pose, covariance and source
+    const bool adopted =
+        options.photometric_fallback && impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
+    if (options.verify_low_confidence) {
+      // The prior the final particle descends from.
+      const Rigid3d& prior = std::find_if(usable.begin(), usable.end(), [&](const auto& p) {
+                               return p.first == result.prior_index;
+                             })->second;
+      std::vector<std::pair<Rigid3d, const char*>> candidates = {{particle.cam_from_world, "particle"}};
+      if (adopted) candidates.push_back({result.cam_from_world, "photometric"});
+      const int kept = keep_best_supported(prior, candidates);
+      if (kept == 0) {
+        result.status = QueryStatus::kFailed;
+        result.cam_from_world = prior;
+        result.pose_source = PoseSource::kPrior;
+        result.covariance_valid = false;
+        result.correspondences.clear();
+      } else if (kept == 1 && adopted) {
+        // The particle's pose is better supported than the aligned one.
+        result.cam_from_world = particle.cam_from_world;
+        result.pose_source = particle.pose_source;
+        result.covariance = particle.covariance;
+        result.covariance_valid = particle.covariance_valid;
+      }
+    }
+  }
   if (!dropped.empty()) result.reason += (result.reason.empty() ? "" : "; ") + dropped;
   result.stage_times.push_back({"total", MsSince(total_start)});
   return result;

@@ -280,6 +280,16 @@ GaussianCloud CullToView(const GaussianCloud& map, const PinholeCamera& camera, 
   return out;
 }
 
+Level MakeLevel(const PinholeCamera& camera, const cv::Mat& query_grey, int width,
+                const PhotometricAlignmentOptions& options) {
+  Level level;
+  level.camera = camera.Scaled(std::min(width, camera.width));
+  level.render_camera = camera.Scaled(std::min(level.camera.width * options.render_supersampling,
+                                               std::max(level.camera.width, options.max_render_width)));
+  level.query = Blurred(AreaResize(query_grey, level.camera), options.blur_sigma);
+  return level;
+}
+
 // The camera seeing margin_rad more on every side: the same focal lengths,
 // the image grown about its principal point.
 PinholeCamera Widened(const PinholeCamera& camera, double margin_rad) {
@@ -344,14 +354,7 @@ PhotometricAlignmentSummary AlignPhotometric(MapRenderer& map_renderer, const Sp
   summary.cam_from_world = start_cam_from_world;
   const cv::Mat query_grey = localize_internal::GreyFloat(query);
   std::vector<Level> levels;
-  for (int width : options.widths) {
-    Level level;
-    level.camera = camera.Scaled(std::min(width, camera.width));
-    level.render_camera = camera.Scaled(std::min(level.camera.width * options.render_supersampling,
-                                                 std::max(level.camera.width, options.max_render_width)));
-    level.query = Blurred(AreaResize(query_grey, level.camera), options.blur_sigma);
-    levels.push_back(std::move(level));
-  }
+  for (int width : options.widths) levels.push_back(MakeLevel(camera, query_grey, width, options));
   const auto finish = [&] {
     summary.time_ms = std::chrono::duration<double, std::milli>(Clock::now() - start_time).count();
     return summary;

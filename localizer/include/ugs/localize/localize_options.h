@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "ugs/localize/appearance.h"
 #include "ugs/localize/lifting.h"
 #include "ugs/localize/photometric_alignment.h"
 #include "ugs/pnp/absolute_pose.h"
@@ -39,6 +40,25 @@ enum class ParticleScore {
   kSsim4,          // SSIM(query, re-render at the refined pose)^4 (released, last iteration)
 };
 
+// Where a particle's render is mapped to the photo's appearance (exposure,
+// white balance: ugs/localize/appearance.h) before it is compared with it.
+enum class AppearanceUse {
+  kNone,
+  kMatching,  // before feature matching
+  kScoring,   // before the SSIM score of a re-render (ParticleScore::kSsim4)
+  kBoth,
+};
+
+// Scaffold-GS maps trained with a per-photo appearance embedding
+// (appearance_dim > 0): the row the colour MLP reads for the query, which
+// was not a training photo.
+enum class AppearanceEmbedding {
+  kMean,         // the mean of the training photos' rows (RenderOptions' default)
+  kBestAtPrior,  // the row whose render at the first prior matches the photo best:
+                 // one render per row at the first iteration's width, each
+                 // adapted (gain, offset), ranked by mean absolute difference
+};
+
 enum class FinalPose {
   kBestParticle,  // the highest-weighted particle of the last iteration
   kWeightedMean,  // weighted mean on SE(3): centres averaged, quaternions sign-aligned then averaged
@@ -48,6 +68,12 @@ const char* PerturbationFrameName(PerturbationFrame frame);
 const char* PnpEstimatorName(PnpEstimator estimator);
 const char* ParticleScoreName(ParticleScore score);
 const char* FinalPoseName(FinalPose pose);
+const char* AppearanceUseName(AppearanceUse use);
+const char* AppearanceEmbeddingName(AppearanceEmbedding embedding);
+// "mean" or "best-at-prior"; throws std::invalid_argument otherwise.
+AppearanceEmbedding ParseAppearanceEmbedding(const std::string& name);
+// "none", "match", "score" or "both"; throws std::invalid_argument otherwise.
+AppearanceUse ParseAppearanceUse(const std::string& name);
 
 // One iteration of the refinement: every particle is rendered at `width`,
 // matched, lifted, solved and scored.
@@ -86,6 +112,13 @@ struct LocalizeOptions {
   UncertaintyComposite uncertainty_composite = UncertaintyComposite::kPaperEq7;
   RenderOptions render;  // num_threads is managed by the localizer
 
+  // Appearance adaptation of the renders to the photo, and its fit.
+  AppearanceUse appearance_use = AppearanceUse::kNone;
+  AppearanceOptions appearance;
+  // Ignored unless the map has an appearance embedding; kBestAtPrior sets
+  // render.appearance_index for the query's every render.
+  AppearanceEmbedding appearance_embedding = AppearanceEmbedding::kMean;
+
   // Evidence an `ok` status needs: enough inliers and a bounded covariance
   // (1-sigma of the camera centre along its worst direction, and of the
   // rotation). Anything less is `low_confidence`.
@@ -100,6 +133,27 @@ struct LocalizeOptions {
   // photometric.render is overridden by `render`.
   bool photometric_fallback = false;
   PhotometricAlignmentOptions photometric;
+
+  // A pose without `ok` evidence (a low-confidence particle's, or the
+  // photometric fallback's) is returned only where more of the photo's
+  // features support it than support the prior: each candidate is rendered
+  // at support_width (a pixel count, as IterationOptions::width) and matched,
+  // and its support is the number of matches whose photo and render pixels
+  // lie within support_radius_px of each other (a right pose puts them on
+  // top of each other, with no PnP in between). The best supported candidate
+  // wins if it has at least min_support more than the prior (the particle's
+  // pose before the aligned one on ties); otherwise the query is `failed`
+  // and keeps the prior. On a poorly trained map the
+  // unverified poses moved away from the truth (docs/localization.md).
+  bool verify_low_confidence = true;
+  int support_width = 512;
+  double support_radius_px = 2.0;
+  int min_support = 12;
+
+  // Return the final particle's correspondences and inlier flags
+  // (LocalizeResult::correspondences), for pictures and diagnostics. Off by
+  // default: every particle then keeps its own until the winner is known.
+  bool keep_correspondences = false;
 
   int num_threads = 0;  // 0: TBB's default
   uint64_t seed = 0;
@@ -126,6 +180,16 @@ LocalizeOptions NamedLocalizeConfig(const std::string& name, int iterations = 0)
 // Throws std::invalid_argument unless map_units_per_metre is positive and
 // finite.
 void ScaleDistancesToMapUnits(double map_units_per_metre, LocalizeOptions* options);
+
+// The module ablation (docs/localization.md), on top of a configuration:
+// the uncertainty-guided PnP on is the paper's beta (kPaperBeta), off is
+// beta = 0 (the same LO-RANSAC, uniform weights); the Monte Carlo
+// refinement off is one particle and one iteration, the last one (its
+// width, estimator and score).
+constexpr double kPaperBeta = 2.0;
+void EnableUncertaintyWeights(LocalizeOptions* options);
+void DisableUncertaintyWeights(LocalizeOptions* options);
+void DisableMonteCarloRefinement(LocalizeOptions* options);
 
 // The working width of an iteration for a query camera of width x height
 // (IterationOptions::width): round(sqrt(w * round(3 w / 4) * width / height)),

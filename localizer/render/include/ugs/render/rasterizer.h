@@ -37,6 +37,10 @@ struct RenderOptions {
   float covariance_dilation = 0.3f;
   // 0: TBB's default; otherwise the number of threads used.
   int num_threads = 0;
+  // Scaffold-GS maps with an appearance embedding: the row (a training
+  // photo's) their colour MLP reads; -1: the mean of the rows. Ignored by
+  // explicit clouds and by maps without an embedding.
+  int appearance_index = -1;
 
   // Empty string when valid, else a sentence naming the field and value.
   std::string Validate() const;

@@ -26,7 +26,8 @@ namespace ugs {
 
 // How Scaffold-GS models are decoded for a render with these options: the
 // prefilter takes the renderer's near plane (Scaffold-GS uses 0.2 for both),
-// the colour MLP the mean appearance embedding, the renderer's threads.
+// the colour MLP the renderer's appearance row (the mean by default), the
+// renderer's threads.
 ScaffoldDecodeOptions DecodeOptionsFor(const RenderOptions& render);
 
 class ViewGaussians {
