@@ -583,7 +583,8 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
     // Adopted, the aligned pose is an estimate without PnP evidence.
     const Rigid3d prior = result.cam_from_world;
     bool adopted = impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
-    if (adopted && options.verify_low_confidence && keep_best_supported(prior, {{result.cam_from_world, "photometric"}}) == 0) {
+    if (adopted && options.verify_low_confidence &&
+        keep_best_supported(prior, {{result.cam_from_world, "photometric"}}) == 0) {
       result.cam_from_world = prior;
       result.pose_source = PoseSource::kPrior;
       adopted = false;
