@@ -111,6 +111,12 @@ TEST(Appearance, TooLittleCoverageOrBadInputLeavesTheRenderAlone) {
   EXPECT_EQ(ApplyAppearance(none, image).data, image.data);
 
   EXPECT_THROW(FitAppearance(Image(4, 4, 3), image, render.alpha, {}), std::invalid_argument);
+  EXPECT_EQ(MeanAbsoluteDifference(image, image, render.alpha, 0.5), 0.0);
+  EXPECT_TRUE(std::isinf(MeanAbsoluteDifference(image, image, empty_alpha, 0.5)));
+  Image brighter = image;
+  for (float& v : brighter.data) v = std::min(1.f, v + 0.01f);
+  EXPECT_NEAR(MeanAbsoluteDifference(brighter, image, render.alpha, 0.0), 0.01, 0.002);
+  EXPECT_THROW(MeanAbsoluteDifference(Image(4, 4, 3), image, render.alpha, 0.5), std::invalid_argument);
   EXPECT_THROW(FitAppearance(image, image, std::vector<float>(3), {}), std::invalid_argument);
   AppearanceOptions bad;
   bad.low_quantile = 0.9;

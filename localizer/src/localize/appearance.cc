@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -171,6 +172,26 @@ AppearanceFit FitAppearance(const Image& photo, const Image& render, const std::
   }
   fit.valid = true;
   return fit;
+}
+
+double MeanAbsoluteDifference(const Image& photo, const Image& render, const std::vector<float>& render_alpha,
+                              double min_alpha) {
+  const std::size_t pixels = std::size_t(render.width) * render.height;
+  if (photo.width != render.width || photo.height != render.height || render.channels != 3 ||
+      (photo.channels != 1 && photo.channels != 3) || render_alpha.size() != pixels)
+    throw std::invalid_argument("MeanAbsoluteDifference: the photo, the RGB render and the alpha differ in size");
+  double sum = 0;
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < pixels; ++i) {
+    if (!(render_alpha[i] >= min_alpha)) continue;
+    if (photo.channels == 3) {
+      for (int c = 0; c < 3; ++c) sum += std::abs(photo.data[3 * i + c] - render.data[3 * i + c]) / 3.0;
+    } else {
+      sum += std::abs(photo.data[i] - Grey(render, i));
+    }
+    ++count;
+  }
+  return count > 0 ? sum / count : std::numeric_limits<double>::infinity();
 }
 
 Image ApplyAppearance(const AppearanceFit& fit, const Image& render) {

@@ -173,6 +173,15 @@ struct Localizer::Impl {
   std::vector<int> Support(const QueryLevel& level, const std::vector<Rigid3d>& poses, const LocalizeOptions& options,
                            tbb::task_arena& arena);
 
+  // A pose without `ok` evidence against the prior it came from
+  // (verify_low_confidence): the candidates after the prior, in order, each
+  // named; the best supported one with min_support more than the prior is
+  // kept (the earliest on ties). Notes the counts in result->reason and the
+  // time in its stages. Returns the index kept, 0 for the prior.
+  int KeepBestSupported(const QueryLevel& level, const Rigid3d& prior,
+                        const std::vector<std::pair<Rigid3d, const char*>>& candidates, const LocalizeOptions& options,
+                        tbb::task_arena& arena, LocalizeResult* result);
+
   ParticleOutcome RunParticle(const QueryLevel& level, const Rigid3d& start, const IterationOptions& it,
                               const LocalizeOptions& options, int render_threads, uint64_t stream_seed);
 };
@@ -287,20 +296,8 @@ int Localizer::Impl::BestAppearanceRow(const QueryLevel& level, const Rigid3d& p
       RenderResult render;
       renderer->Render(map.model, level.camera, pose, render_options, &render);
       Return(std::move(renderer));
-      const Image adapted = AdaptedRender(level.image, render, options.appearance);
-      const int c = level.image.channels;
-      double sum = 0;
-      std::size_t count = 0;
-      for (std::size_t i = 0; i < render.alpha.size(); ++i) {
-        if (render.alpha[i] < options.appearance.min_alpha) continue;
-        for (int k = 0; k < c; ++k)
-          sum += std::abs(level.image.data[i * c + k] -
-                          (c == 3 ? adapted.data[3 * i + k]
-                                  : 0.299f * adapted.data[3 * i] + 0.587f * adapted.data[3 * i + 1] +
-                                        0.114f * adapted.data[3 * i + 2]));
-        ++count;
-      }
-      if (count > 0) difference[row] = sum / (count * c);
+      difference[row] = MeanAbsoluteDifference(level.image, AdaptedRender(level.image, render, options.appearance),
+                                               render.alpha, options.appearance.min_alpha);
     });
   });
   const int best = int(std::min_element(difference.begin(), difference.end()) - difference.begin());
@@ -325,6 +322,28 @@ std::vector<int> Localizer::Impl::Support(const QueryLevel& level, const std::ve
     });
   });
   return support;
+}
+
+int Localizer::Impl::KeepBestSupported(const QueryLevel& level, const Rigid3d& prior,
+                                        const std::vector<std::pair<Rigid3d, const char*>>& candidates,
+                                        const LocalizeOptions& options, tbb::task_arena& arena,
+                                        LocalizeResult* result) {
+  const auto start = Clock::now();
+  std::vector<Rigid3d> poses = {prior};
+  for (const auto& [pose, what] : candidates) poses.push_back(pose);
+  const std::vector<int> support = Support(level, poses, options, arena);
+  int best = 0;
+  for (std::size_t k = 1; k < support.size(); ++k)
+    if (support[k] > support[best] && support[k] >= support[0] + options.min_support) best = int(k);
+  std::ostringstream note;
+  note << "support (matches within " << options.support_radius_px << " px at " << options.support_width
+       << " px): prior " << support[0];
+  for (std::size_t k = 0; k < candidates.size(); ++k) note << ", " << candidates[k].second << " " << support[k + 1];
+  if (best == 0)
+    note << ": no pose supported by " << options.min_support << " more than the prior, the prior is returned";
+  result->reason += (result->reason.empty() ? "" : "; ") + note.str();
+  result->stage_times.push_back({"verify", MsSince(start)});
+  return best;
 }
 
 bool Localizer::Impl::PhotometricFallback(const Image& undistorted, const PinholeCamera& pinhole,
@@ -446,30 +465,13 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   for (const IterationOptions& it : options.iterations) level_at(WorkingWidth(it, camera.width, camera.height));
   result.stage_times.push_back({"prepare", MsSince(t0)});
 
-  // A pose without `ok` evidence against the prior it came from
-  // (verify_low_confidence): candidates after the prior, in order; the
-  // best supported is kept (the earliest on ties), and the prior makes the
-  // query `failed`. Returns the index kept.
-  const auto keep_best_supported = [&](const Rigid3d& prior, const std::vector<std::pair<Rigid3d, const char*>>& others) {
-    const auto verify_start = Clock::now();
+  // The verification's level, prepared only for queries that need it.
+  const auto keep_best_supported = [&](const Rigid3d& prior,
+                                       const std::vector<std::pair<Rigid3d, const char*>>& candidates) {
     IterationOptions support_level;
     support_level.width = options.support_width;
-    std::vector<Rigid3d> poses = {prior};
-    for (const auto& [pose, what] : others) poses.push_back(pose);
-    const std::vector<int> support =
-        impl_->Support(level_at(WorkingWidth(support_level, camera.width, camera.height)), poses, options, arena);
-    int best = 0;
-    for (std::size_t k = 1; k < support.size(); ++k)
-      if (support[k] > support[best] && support[k] >= support[0] + options.min_support) best = int(k);
-    std::ostringstream note;
-    note << "support (matches within " << options.support_radius_px << " px at " << options.support_width
-         << " px): prior " << support[0];
-    for (std::size_t k = 0; k < others.size(); ++k) note << ", " << others[k].second << " " << support[k + 1];
-    if (best == 0)
-      note << ": no pose supported by " << options.min_support << " more than the prior, the prior is returned";
-    result.reason += (result.reason.empty() ? "" : "; ") + note.str();
-    result.stage_times.push_back({"verify", MsSince(verify_start)});
-    return best;
+    return impl_->KeepBestSupported(level_at(WorkingWidth(support_level, camera.width, camera.height)), prior,
+                                    candidates, options, arena, &result);
   };
 
   // Initial particles, dealt to the priors in turn.
@@ -644,7 +646,11 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   result.reason = why.str();
   result.status = why.str().empty() ? QueryStatus::kOk : QueryStatus::kLowConfidence;
   if (result.status != QueryStatus::kOk) {
-    const LocalizeResult particle = result;  // its pose, covariance and source
+    // The particle's pose, should it outlast the aligned one.
+    const Rigid3d particle_pose = result.cam_from_world;
+    const PoseSource particle_source = result.pose_source;
+    const Eigen::Matrix<double, 6, 6> particle_covariance = result.covariance;
+    const bool particle_covariance_valid = result.covariance_valid;
     const bool adopted =
         options.photometric_fallback && impl_->PhotometricFallback(undistorted, pinhole, options, arena, &result);
     if (options.verify_low_confidence) {
@@ -652,7 +658,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
       const Rigid3d& prior = std::find_if(usable.begin(), usable.end(), [&](const auto& p) {
                                return p.first == result.prior_index;
                              })->second;
-      std::vector<std::pair<Rigid3d, const char*>> candidates = {{particle.cam_from_world, "particle"}};
+      std::vector<std::pair<Rigid3d, const char*>> candidates = {{particle_pose, "particle"}};
       if (adopted) candidates.push_back({result.cam_from_world, "photometric"});
       const int kept = keep_best_supported(prior, candidates);
       if (kept == 0) {
@@ -663,10 +669,10 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
         result.correspondences.clear();
       } else if (kept == 1 && adopted) {
         // The particle's pose is better supported than the aligned one.
-        result.cam_from_world = particle.cam_from_world;
-        result.pose_source = particle.pose_source;
-        result.covariance = particle.covariance;
-        result.covariance_valid = particle.covariance_valid;
+        result.cam_from_world = particle_pose;
+        result.pose_source = particle_source;
+        result.covariance = particle_covariance;
+        result.covariance_valid = particle_covariance_valid;
       }
     }
   }

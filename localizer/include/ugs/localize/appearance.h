@@ -58,4 +58,10 @@ AppearanceFit FitAppearance(const Image& photo, const Image& render, const std::
 // The render with the fit applied, clamped to [0, 1]; unchanged if !fit.valid.
 Image ApplyAppearance(const AppearanceFit& fit, const Image& render);
 
+// Mean absolute difference of photo and RGB render over the pixels whose
+// render alpha is at least min_alpha (a grey photo against the render's
+// grey); infinity where there are none. Sizes as FitAppearance's.
+double MeanAbsoluteDifference(const Image& photo, const Image& render, const std::vector<float>& render_alpha,
+                              double min_alpha);
+
 }  // namespace ugs
