@@ -12,6 +12,10 @@ endif()
 option(UGS_NATIVE "Compile for this machine's CPU (-march=native)" ON)
 option(UGS_BUILD_TESTS "Build the tests" ON)
 option(UGS_BUILD_TOOLS "Build the tools/ bench commands" ON)
+# The sanitizer suite (.ci/run builds it in a second directory): e.g.
+# "address,undefined" or "thread". Every target, the libraries from Debian
+# excepted, is instrumented; undefined behaviour stops the program.
+set(UGS_SANITIZE "" CACHE STRING "Sanitizers to build with (-fsanitize=...), empty for none")
 
 # No FMA contraction anywhere: the SIMD renderer and its scalar reference
 # (in the tests) must round identically.
@@ -20,6 +24,10 @@ option(UGS_BUILD_TOOLS "Build the tools/ bench commands" ON)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized -ffp-contract=off)
 if(UGS_NATIVE)
   add_compile_options(-march=native)
+endif()
+if(UGS_SANITIZE)
+  add_compile_options(-fsanitize=${UGS_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${UGS_SANITIZE})
 endif()
 
 # Debian's OpenVDB ships only a Find module, in its own cmake/OpenVDB folder.
@@ -60,7 +68,9 @@ set(UGS_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real da
 add_subdirectory(formats)
 add_subdirectory(localizer)
 add_subdirectory(mapper)
-if(UGS_BUILD_TOOLS)
+# tools/ holds the query tools and the fixture libraries the tests need as
+# well as the benches (UGS_BUILD_TOOLS).
+if(UGS_BUILD_TOOLS OR UGS_BUILD_TESTS)
   add_subdirectory(tools)
 endif()
 if(UGS_BUILD_TESTS)

@@ -20,24 +20,26 @@ endfunction()
 # only for the GS-CPR baseline estimator).
 ugs_localizer_module(ugs_pnp
   SOURCES src/pnp/correspondence_arrays.cc src/pnp/epnp.cc src/pnp/lm.cc src/pnp/opencv_ransac.cc src/pnp/p3p.cc
-          src/pnp/pose_rt.cc src/pnp/refinement.cc src/pnp/sampling.cc src/pnp/synthetic.cc src/pnp/upnp_ransac.cc
+          src/pnp/pose_rt.cc src/pnp/refinement.cc src/pnp/sampling.cc src/pnp/upnp_ransac.cc
   LINK PUBLIC ugs_formats_cameras Eigen3::Eigen PRIVATE ${OpenCV_LIBS} TBB::tbb)
 # ugs_match: features and 2D-2D matching of the query against renders.
 ugs_localizer_module(ugs_match
   SOURCES src/match/detect.cc src/match/feature_options.cc src/match/grey_image.cc src/match/match_features.cc
           src/match/matchers.cc src/match/nearest_neighbours.cc
   LINK PUBLIC ugs_formats_cameras PRIVATE ${OpenCV_LIBS} TBB::tbb)
-# ugs_eval: pose errors, recalls, the eval report.
+# ugs_eval: pose errors, recalls, the eval report (`ugs-loc eval`). Building
+# query sets (prior drawing, the GS-CPR conversion, scene scales) is the
+# tools' job: tools/query_sets.
 ugs_localizer_module(ugs_eval
-  SOURCES src/eval/eval_format.cc src/eval/gscpr_convert.cc src/eval/pose_eval.cc src/eval/prior_catalog.cc
-          src/eval/prior_errors.cc src/eval/query_builder.cc src/eval/scene_scale.cc
+  SOURCES src/eval/eval_format.cc src/eval/pose_eval.cc
   LINK PUBLIC ugs_formats_cameras PRIVATE nlohmann_json::nlohmann_json)
 # ugs_localizer: lifting, particle refinement, the Localizer API.
 ugs_localizer_module(ugs_localizer
   SOURCES src/localize/appearance.cc src/localize/correspondences.cc src/localize/lifting.cc
-          src/localize/localize_options.cc
-          src/localize/localizer.cc src/localize/particles.cc src/localize/photometric_alignment.cc
-          src/localize/ssim.cc
+          src/localize/localize_options.cc src/localize/localizer.cc src/localize/opencv_threads.cc
+          src/localize/particle_run.cc src/localize/particles.cc src/localize/photometric_alignment.cc
+          src/localize/query_level.cc src/localize/refinement.cc src/localize/renderer_pool.cc
+          src/localize/ssim.cc src/localize/verification.cc
   LINK PUBLIC ugs_render ugs_pnp ugs_match ugs_formats PRIVATE ${OpenCV_LIBS} TBB::tbb)
 
 add_executable(ugs-loc src/app/eval_command.cc src/app/localize_command.cc src/app/main.cc)

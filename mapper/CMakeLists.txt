@@ -20,8 +20,7 @@ add_library(ugs_mapper
   src/synth_layout.cc
   src/synth_scene.cc
   src/synth_trajectory.cc
-  src/synth_writer.cc
-  src/uncertainty_evidence.cc)
+  src/synth_writer.cc)
 target_include_directories(ugs_mapper PUBLIC include PRIVATE src)
 target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_gradients PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
 # The distiller drives the decoder with its intermediates (scaffold_decode.h),

@@ -54,11 +54,11 @@ ugs_test_executable(mapper_tests
           mapper/render_command_test.cc mapper/scaffold_distill_test.cc mapper/scaffold_map_test.cc
           mapper/synth_scene_test.cc
           mapper/uncertainty_evidence_test.cc
-  LINK ugs_mapper ugs_commands nlohmann_json::nlohmann_json)
+  LINK ugs_mapper ugs_uncertainty_evidence ugs_commands nlohmann_json::nlohmann_json)
 ugs_test_executable(pnp_tests
   SOURCES pnp/covariance_test.cc pnp/degenerate_test.cc pnp/epnp_test.cc pnp/opencv_test.cc pnp/p3p_test.cc
           pnp/ransac_test.cc pnp/refinement_test.cc pnp/sampling_test.cc
-  LINK ugs_pnp ${OpenCV_LIBS} TBB::tbb)
+  LINK ugs_pnp ugs_pnp_fixtures ${OpenCV_LIBS} TBB::tbb)
 ugs_test_executable(match_tests
   SOURCES match/features_test.cc match/image_matching_test.cc match/match_features_test.cc
           match/match_test_util.cc match/matcher_test.cc
@@ -66,20 +66,22 @@ ugs_test_executable(match_tests
 ugs_test_executable(eval_tests
   SOURCES eval/gscpr_convert_test.cc eval/pose_eval_test.cc eval/prior_errors_test.cc eval/query_builder_test.cc
           eval/make_queries_cli_test.cc eval/scene_scale_test.cc eval/synthetic_priors_test.cc
-  LINK ugs_eval nlohmann_json::nlohmann_json)
+  LINK ugs_query_sets ugs_eval nlohmann_json::nlohmann_json)
 add_dependencies(eval_tests ugs-make-queries)
 ugs_test_executable(localize_tests
   SOURCES localize/appearance_test.cc localize/embedding_example_test.cc localize/lifting_test.cc
-          localize/localizer_test.cc
+          localize/localizer_contract_test.cc localize/localizer_test.cc
           localize/particles_test.cc localize/photometric_alignment_test.cc localize/scaffold_localize_test.cc
           localize/small_scene.cc
-          localize/ugs_loc_cli_test.cc
-  LINK ugs_localizer ugs_mapper ugs_eval ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
+          localize/ugs_loc_cli_test.cc localize/uncertainty_path_test.cc
+  LINK ugs_localizer ugs_mapper ugs_uncertainty_evidence ugs_query_sets ugs_eval ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
 
 ugs_test_executable(training_tests
   SOURCES training/anchor_adjust_test.cc training/trainer_test.cc training/training_photos_test.cc
           training/train_command_test.cc training/train_state_test.cc training/built_map_evidence_test.cc
-  LINK ugs_training ugs_mapper ugs_render_internal nlohmann_json::nlohmann_json TBB::tbb)
+  LINK ugs_training ugs_mapper ugs_uncertainty_evidence ugs_render_internal nlohmann_json::nlohmann_json TBB::tbb)
+# The contract tests reach the renderer pool (localizer/src/localize).
+target_include_directories(localize_tests PRIVATE ${CMAKE_SOURCE_DIR}/localizer/src/localize)
 target_include_directories(training_tests PRIVATE ${CMAKE_SOURCE_DIR}/mapper/training/src)
 
 # The CLI tests run the programs: building a test builds them.

@@ -9,6 +9,34 @@ function(ugs_tool name source)
                                              UGS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endfunction()
 
+# Libraries for tools and tests only, never linked by the programs:
+#   ugs_query_sets   query sets: prior drawing, the GS-CPR conversion, scene scales
+#   ugs_pnp_fixtures synthetic 2D-3D problems (the pnp tests and ugs-bench-pnp)
+#   ugs_uncertainty_evidence  the built-in scene's uncertainty experiment
+add_library(ugs_query_sets
+  query_sets/src/gscpr_convert.cc query_sets/src/prior_catalog.cc query_sets/src/prior_errors.cc
+  query_sets/src/query_builder.cc query_sets/src/scene_scale.cc)
+target_include_directories(ugs_query_sets PUBLIC query_sets/include)
+target_link_libraries(ugs_query_sets PUBLIC ugs_eval ugs_formats_cameras PRIVATE nlohmann_json::nlohmann_json)
+
+add_library(ugs_pnp_fixtures fixtures/src/synthetic_pnp.cc)
+target_include_directories(ugs_pnp_fixtures PUBLIC fixtures/include)
+target_link_libraries(ugs_pnp_fixtures PUBLIC ugs_pnp ugs_formats_cameras)
+
+add_library(ugs_uncertainty_evidence fixtures/src/uncertainty_evidence.cc)
+target_include_directories(ugs_uncertainty_evidence PUBLIC fixtures/include)
+target_link_libraries(ugs_uncertainty_evidence PUBLIC ugs_mapper ugs_gradients ugs_render ugs_formats PRIVATE TBB::tbb)
+
+# The query tools (the tests run them).
+ugs_tool(ugs-make-queries make_queries.cc ugs_query_sets ugs_eval ugs_formats ${OpenCV_LIBS})
+ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_query_sets ugs_formats)
+ugs_tool(ugs-localization-figures localization_figures.cc ugs_localizer ugs_eval ugs_render ugs_formats ${OpenCV_LIBS})
+
+if(NOT UGS_BUILD_TOOLS)
+  return()
+endif()
+# The bench commands.
+
 # Synthetic Scaffold-GS models for the benches (never in a production library).
 add_library(ugs_bench_scaffold_models STATIC synthetic_scaffold.cc
                                             ${CMAKE_SOURCE_DIR}/tests/render_support/scaffold_models.cc)
@@ -30,12 +58,10 @@ ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_ma
          ugs_formats ugs_bench_scaffold_models)
 ugs_tool(ugs-bench-scaffold bench_scaffold.cc ugs_render ugs_mapper ugs_formats ugs_bench_scaffold_models)
 ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffold)
-ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
-ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats ${OpenCV_LIBS})
-ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)
-ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval)
+ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ugs_pnp_fixtures ${OpenCV_LIBS})
+ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval ugs_query_sets)
 ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)
-ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_mapper ugs_render ugs_formats ugs_bench_scene_training)
+ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_uncertainty_evidence ugs_mapper ugs_render ugs_formats
+         ugs_bench_scene_training)
 ugs_tool(ugs-bench-triangulation bench_triangulation.cc ugs_triangulation ugs_formats ${OpenCV_LIBS})
 ugs_tool(ugs-bench-train bench_train.cc ugs_training ugs_formats ugs_render ${OpenCV_LIBS})
-ugs_tool(ugs-localization-figures localization_figures.cc ugs_localizer ugs_eval ugs_render ugs_formats ${OpenCV_LIBS})

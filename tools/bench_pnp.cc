@@ -1,5 +1,5 @@
 // ugs-bench-pnp: robust absolute pose on deterministic synthetic problems
-// (docs/pnp-baselines.md's set-up; ugs/pnp/synthetic.h): OpenCV's
+// (docs/pnp-baselines.md's set-up; ugs/fixtures/synthetic_pnp.h): OpenCV's
 // solvePnPRansac flags side by side with ours (LO-RANSAC, the
 // uncertainty-guided UPnP, and UPnP with the EPnP minimal solver), each on the
 // same problems in the same run, single-threaded. Prints per row median
@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "ugs/pnp/absolute_pose.h"
-#include "ugs/pnp/synthetic.h"
+#include "ugs/fixtures/synthetic_pnp.h"
 
 namespace {
 

@@ -8,7 +8,7 @@
 #include <iostream>
 #include <string>
 
-#include "ugs/eval/gscpr_convert.h"
+#include "ugs/query_sets/gscpr_convert.h"
 #include "ugs/formats/queries.h"
 
 namespace {

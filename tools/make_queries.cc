@@ -15,9 +15,9 @@
 #include <string>
 
 #include "bench_util.h"
-#include "ugs/eval/prior_catalog.h"
-#include "ugs/eval/query_builder.h"
-#include "ugs/eval/scene_scale.h"
+#include "ugs/query_sets/prior_catalog.h"
+#include "ugs/query_sets/query_builder.h"
+#include "ugs/query_sets/scene_scale.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/image.h"
 #include "ugs/formats/queries.h"

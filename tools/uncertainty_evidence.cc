@@ -19,7 +19,7 @@
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/image.h"
 #include "ugs/formats/map_file.h"
-#include "ugs/mapper/uncertainty_evidence.h"
+#include "ugs/fixtures/uncertainty_evidence.h"
 #include "ugs/render/render_output.h"
 #include "scene_training.h"
 

@@ -1,4 +1,4 @@
-#include "ugs/eval/gscpr_convert.h"
+#include "ugs/query_sets/gscpr_convert.h"
 
 #include <gtest/gtest.h>
 
@@ -8,7 +8,7 @@
 
 #include "eval_test_util.h"
 #include "ugs/eval/pose_eval.h"
-#include "ugs/eval/prior_catalog.h"
+#include "ugs/query_sets/prior_catalog.h"
 #include "ugs/formats/error.h"
 #include "ugs/formats/results.h"
 

@@ -1,4 +1,4 @@
-#include "ugs/eval/prior_errors.h"
+#include "ugs/query_sets/prior_errors.h"
 
 #include <gtest/gtest.h>
 
@@ -11,7 +11,7 @@
 
 #include "eval_test_util.h"
 #include "ugs/eval/pose_eval.h"
-#include "ugs/eval/prior_catalog.h"
+#include "ugs/query_sets/prior_catalog.h"
 #include "ugs/formats/error.h"
 
 namespace ugs {

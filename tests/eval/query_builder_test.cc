@@ -1,4 +1,4 @@
-#include "ugs/eval/query_builder.h"
+#include "ugs/query_sets/query_builder.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "ugs/eval/scene_scale.h"
+#include "ugs/query_sets/scene_scale.h"
 
 #include <gtest/gtest.h>
 

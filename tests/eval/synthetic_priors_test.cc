@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "ugs/eval/prior_errors.h"
+#include "ugs/query_sets/prior_errors.h"
 
 namespace ugs {
 namespace {

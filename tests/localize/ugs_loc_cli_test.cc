@@ -12,9 +12,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "ugs/eval/prior_errors.h"
+#include "ugs/query_sets/prior_errors.h"
 #include "ugs/formats/image.h"
-#include "ugs/eval/query_builder.h"
+#include "ugs/query_sets/query_builder.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/map_file.h"
 #include "ugs/formats/queries.h"

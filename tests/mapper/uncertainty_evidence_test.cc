@@ -1,4 +1,4 @@
-#include "ugs/mapper/uncertainty_evidence.h"
+#include "ugs/fixtures/uncertainty_evidence.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

@@ -342,6 +342,24 @@ TEST(MatchFeatures, AgreesWithBruteForceOnEverySearchPath) {
   }
 }
 
+// A radius far below a pixel must neither ask for a cell per nano-pixel
+// (billions of cells: gigabytes, or an int overflow) nor change the answer:
+// the grid's cells are capped per axis and stay exact.
+TEST(MatchFeatures, ATinyRadiusIsExactWithoutAGiantGrid) {
+  Planted p = RandomFeatures(FeatureType::kRootSift, 300, 900, 5);
+  for (int k = 0; k < 40; ++k) p.query.keypoints[k] = p.render.keypoints[k];  // coincident pixels match
+  const Eigen::MatrixXd distance = Distances(p.query, p.render);
+  for (double radius : {1e-3, 1e-9, 1e-30}) {
+    MatchOptions o = Plain(1.0, false);
+    o.max_pixel_distance = radius;
+    MatchSummary s;
+    const auto got = MatchFeatures(p.query, p.render, o, &s);
+    EXPECT_TRUE(s.used_grid) << radius;
+    ExpectSameMatches(got, Reference(p.query, p.render, distance, o), "radius " + std::to_string(radius));
+    EXPECT_GE(got.size(), 40u) << radius;
+  }
+}
+
 TEST(MatchFeatures, SortedByConfidenceAndCappedByMaxMatches) {
   const Planted p = RandomFeatures(FeatureType::kRootSift, 300, 400, 5);
   MatchOptions o = Plain(0.9, true);

@@ -9,7 +9,7 @@
 
 #include "ugs/pnp/absolute_pose.h"
 #include "ugs/pnp/refinement.h"
-#include "ugs/pnp/synthetic.h"
+#include "ugs/fixtures/synthetic_pnp.h"
 
 namespace ugs {
 namespace {

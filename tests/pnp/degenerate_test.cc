@@ -6,7 +6,7 @@
 #include <string>
 
 #include "ugs/pnp/absolute_pose.h"
-#include "ugs/pnp/synthetic.h"
+#include "ugs/fixtures/synthetic_pnp.h"
 
 namespace ugs {
 namespace {

@@ -2,7 +2,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "ugs/pnp/absolute_pose.h"
-#include "ugs/pnp/synthetic.h"
+#include "ugs/fixtures/synthetic_pnp.h"
 
 namespace ugs {
 namespace {

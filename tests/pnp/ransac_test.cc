@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "ugs/pnp/absolute_pose.h"
-#include "ugs/pnp/synthetic.h"
+#include "ugs/fixtures/synthetic_pnp.h"
 
 namespace ugs {
 namespace {

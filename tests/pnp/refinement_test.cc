@@ -4,7 +4,7 @@
 
 #include <stdexcept>
 
-#include "ugs/pnp/synthetic.h"
+#include "ugs/fixtures/synthetic_pnp.h"
 
 namespace ugs {
 namespace {

@@ -15,7 +15,7 @@
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/map_file.h"
 #include "ugs/mapper/bake.h"
-#include "ugs/mapper/uncertainty_evidence.h"
+#include "ugs/fixtures/uncertainty_evidence.h"
 #include "ugs/render/view_gaussians.h"
 #include "ugs/training/scaffold_init.h"
 

@@ -6,10 +6,13 @@
 //   if (result.status == ugs::QueryStatus::kOk) use(result.cam_from_world);
 //
 // A Localizer is built once per map and is safe to call from several threads
-// at once (Refine is const; its working memory comes from an internal pool).
+// at once: Refine is const (the map and matcher never change; its renderers
+// come from an internal, synchronised pool that keeps at most one idle
+// renderer per hardware thread).
 #pragma once
 
 #include <Eigen/Core>
+#include <experimental/propagate_const>
 #include <memory>
 #include <string>
 #include <vector>
@@ -24,6 +27,9 @@
 #include "ugs/match/matcher.h"
 
 namespace ugs {
+namespace localize_internal {
+class Refinement;
+}
 
 // What one particle did in one iteration (for diagnostics and the benches).
 struct ParticleTrace {
@@ -98,9 +104,12 @@ class Localizer {
 
   // Refines priors (cam_from_world) of one query photo taken by camera
   // (distortion allowed: the photo is undistorted first). Never throws for
-  // bad data in image, camera or priors: the result says `failed` and why,
-  // and carries the first valid prior (or identity). Throws
-  // std::invalid_argument for invalid options only.
+  // bad data in image, camera or priors, nor for a matcher that throws: the
+  // result says `failed` and why, and carries the first valid prior (or
+  // identity). Throws std::invalid_argument for invalid options only
+  // (LocalizeOptions::Validate, or a render.appearance_index the map does
+  // not have). All of its work, the photo's undistortion, resizing and
+  // features included, runs in a TBB arena of options.num_threads threads.
   LocalizeResult Refine(const Image& image, const PinholeCamera& camera, const std::vector<Rigid3d>& priors,
                         const LocalizeOptions& options) const;
 
@@ -112,7 +121,9 @@ class Localizer {
 
  private:
   struct Impl;
-  std::unique_ptr<Impl> impl_;
+  friend class localize_internal::Refinement;  // one Refine call's steps (src/localize/refinement.h)
+  // propagate_const: a const Localizer sees a const Impl.
+  std::experimental::propagate_const<std::unique_ptr<Impl>> impl_;
 };
 
 }  // namespace ugs

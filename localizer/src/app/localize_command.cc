@@ -11,6 +11,7 @@
 #include "ugs/formats/image.h"
 #include "ugs/formats/queries.h"
 #include "ugs/formats/results.h"
+#include "ugs/localize/opencv_threads.h"
 #include "ugs/localizer.h"
 #include "ugs/match/features.h"
 
@@ -128,6 +129,8 @@ std::string ConfigLabel(const LocalizeCommandOptions& o) {
 int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   if (o.map_path.empty() || o.queries_path.empty() || o.out_path.empty())
     throw std::invalid_argument("--map, --queries and --out are required (see --help)");
+  // --threads bounds OpenCV's loops too (undistortion, resizing, SIFT).
+  RouteOpenCvThreadsToCallerArena();
   LocalizeOptions options = NamedLocalizeConfig(o.config, o.iterations);
   if (o.particles > 0) options.num_particles = o.particles;
   if (o.particles < 0) throw std::invalid_argument("--particles must be >= 0, got " + std::to_string(o.particles));

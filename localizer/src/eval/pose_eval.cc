@@ -8,14 +8,13 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "numpy_median.h"
+#include "ugs/eval/numpy_median.h"
 
 namespace ugs {
 namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-using eval_internal::NumpyMedian;
 
 // errors[i] with usable[i]: a pose that may count for recall.
 EvalStats Statistics(const std::vector<PoseError>& errors, const std::vector<bool>& usable,

@@ -56,6 +56,34 @@ AppearanceUse ParseAppearanceUse(const std::string& name) {
   throw std::invalid_argument("appearance adaptation must be none, match, score or both, got \"" + name + "\"");
 }
 
+namespace {
+
+// The fields of the sub-options that the localizer sets itself: a value
+// other than their default would be silently replaced, so it is refused.
+std::string OwnedFieldsLeftAlone(const LocalizeOptions& o) {
+  std::ostringstream error;
+  const auto owned_threshold = [&](const char* name, double value, double default_value) {
+    if (value != default_value && value != o.max_reprojection_error)
+      error << name << ".max_reprojection_error is " << value << " but the localizer uses max_reprojection_error ("
+            << o.max_reprojection_error << ") for both estimators: set that one";
+  };
+  owned_threshold("upnp", o.upnp.max_reprojection_error, UpnpRansacOptions{}.max_reprojection_error);
+  if (error.str().empty())
+    owned_threshold("opencv", o.opencv.max_reprojection_error, OpenCvRansacOptions{}.max_reprojection_error);
+  if (!error.str().empty()) return error.str();
+  if (o.upnp.seed != 0)
+    return "upnp.seed is " + std::to_string(o.upnp.seed) +
+           " but the localizer seeds each particle's RANSAC from seed: set that one";
+  if (o.render.num_threads != 0)
+    return "render.num_threads is " + std::to_string(o.render.num_threads) +
+           " but the localizer's renders take their threads from num_threads: set that one";
+  if (!(o.photometric.render == RenderOptions{}))
+    return "photometric.render is not at its default, but the photometric fallback renders with render: set that one";
+  return {};
+}
+
+}  // namespace
+
 std::string LocalizeOptions::Validate() const {
   std::ostringstream error;
   if (num_particles < 1 || num_particles > 4096) {
@@ -96,6 +124,7 @@ std::string LocalizeOptions::Validate() const {
     }
     if (!error.str().empty()) return error.str();
   }
+  if (std::string e = OwnedFieldsLeftAlone(*this); !e.empty()) return e;
   if (std::string e = lifting.Validate(); !e.empty()) return e;
   if (std::string e = upnp.Validate(); !e.empty()) return "upnp: " + e;
   if (std::string e = opencv.Validate(); !e.empty()) return "opencv: " + e;

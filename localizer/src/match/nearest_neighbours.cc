@@ -225,12 +225,20 @@ struct PixelGrid {
   std::vector<int> start;  // cols * rows + 1
   std::vector<int> items;  // feature indices, cell by cell
 
-  PixelGrid(const std::vector<Eigen::Vector2f>& points, float cell_size) : cell(cell_size) {
+  // A tiny radius must not ask for billions of cells (max_pixel_distance
+  // 1e-9 over a 1000 px box): at most this many per axis. A cell larger than
+  // the radius is still exact: the search reads every cell the query's disc
+  // touches.
+  static constexpr float kMaxCellsPerAxis = 1024;
+
+  PixelGrid(const std::vector<Eigen::Vector2f>& points, float radius) {
     Eigen::Vector2f lo = Eigen::Vector2f::Constant(std::numeric_limits<float>::max()), hi = -lo;
     for (const auto& p : points) {
       lo = lo.cwiseMin(p);
       hi = hi.cwiseMax(p);
     }
+    cell = std::max({radius, (hi.x() - lo.x()) / kMaxCellsPerAxis, (hi.y() - lo.y()) / kMaxCellsPerAxis,
+                     std::numeric_limits<float>::min()});
     min_x = lo.x();
     min_y = lo.y();
     cols = int((hi.x() - lo.x()) / cell) + 1;
@@ -246,8 +254,10 @@ struct PixelGrid {
     std::vector<int> fill(start.begin(), start.end() - 1);
     for (std::size_t k = 0; k < points.size(); ++k) items[fill[cell_of[k]]++] = int(k);
   }
-  int CellCol(float x) const { return std::clamp(int(std::floor((x - min_x) / cell)), 0, cols - 1); }
-  int CellRow(float y) const { return std::clamp(int(std::floor((y - min_y) / cell)), 0, rows - 1); }
+  // Clamped before the conversion: a point far outside the box would
+  // overflow int.
+  int CellCol(float x) const { return int(std::clamp(std::floor((x - min_x) / cell), 0.f, float(cols - 1))); }
+  int CellRow(float y) const { return int(std::clamp(std::floor((y - min_y) / cell), 0.f, float(rows - 1))); }
 };
 
 // The render features in grid order, so that a query's candidates are a few

@@ -105,12 +105,18 @@ struct LocalizeOptions {
 
   LiftingOptions lifting;
   double max_reprojection_error = 1.0;  // px at the iteration's width, both estimators
-  UpnpRansacOptions upnp;               // its max_reprojection_error is overridden by the above
-  OpenCvRansacOptions opencv;           // idem
+  // The estimators' own max_reprojection_error must be left at its default
+  // (or equal the above), and upnp.seed at 0: the localizer sets them (the
+  // seed per particle, from `seed`). Validate refuses other values rather
+  // than override them unseen.
+  UpnpRansacOptions upnp;
+  OpenCvRansacOptions opencv;
   // Only the most confident matches are lifted (the released code: 4096).
   int max_correspondences = 4096;
   UncertaintyComposite uncertainty_composite = UncertaintyComposite::kPaperEq7;
-  RenderOptions render;  // num_threads is managed by the localizer
+  // Every render of the query's (particles, verification, photometric
+  // fallback). render.num_threads must be 0: the threads are num_threads'.
+  RenderOptions render;
 
   // Appearance adaptation of the renders to the photo, and its fit.
   AppearanceUse appearance_use = AppearanceUse::kNone;
@@ -130,7 +136,8 @@ struct LocalizeOptions {
   // a pose), align the render to the photo directly from the best pose so
   // far (ugs/localize/photometric_alignment.h). Kept when the alignment
   // trusts its result; the status is then low_confidence (no PnP evidence).
-  // photometric.render is overridden by `render`.
+  // photometric.render must be left at its default: the alignment renders
+  // with `render`.
   bool photometric_fallback = false;
   PhotometricAlignmentOptions photometric;
 

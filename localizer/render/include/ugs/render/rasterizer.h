@@ -44,6 +44,7 @@ struct RenderOptions {
 
   // Empty string when valid, else a sentence naming the field and value.
   std::string Validate() const;
+  bool operator==(const RenderOptions&) const = default;
 };
 
 // Per-Gaussian scalars composited like colour: E_c = sum_i w_i e_{i,c},

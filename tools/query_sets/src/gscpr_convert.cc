@@ -1,5 +1,5 @@
-// GS-CPR coarse poses -> Q.json (ugs/eval/gscpr_convert.h).
-#include "ugs/eval/gscpr_convert.h"
+// GS-CPR coarse poses -> Q.json (ugs/query_sets/gscpr_convert.h).
+#include "ugs/query_sets/gscpr_convert.h"
 
 #include <algorithm>
 #include <cctype>
@@ -11,7 +11,7 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "ugs/eval/prior_errors.h"
+#include "ugs/query_sets/prior_errors.h"
 #include "ugs/formats/error.h"
 
 namespace ugs {

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "ugs/eval/prior_errors.h"
+#include "ugs/query_sets/prior_errors.h"
 
 namespace ugs {
 

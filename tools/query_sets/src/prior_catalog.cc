@@ -1,5 +1,5 @@
-// The shared prior files and their error references (ugs/eval/prior_catalog.h).
-#include "ugs/eval/prior_catalog.h"
+// The shared prior files and their error references (ugs/query_sets/prior_catalog.h).
+#include "ugs/query_sets/prior_catalog.h"
 
 #include <algorithm>
 #include <cctype>

@@ -1,5 +1,5 @@
-// Query sets with drawn priors (ugs/eval/query_builder.h).
-#include "ugs/eval/query_builder.h"
+// Query sets with drawn priors (ugs/query_sets/query_builder.h).
+#include "ugs/query_sets/query_builder.h"
 
 #include <filesystem>
 #include <fstream>

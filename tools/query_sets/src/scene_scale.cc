@@ -1,14 +1,13 @@
-#include "ugs/eval/scene_scale.h"
+#include "ugs/query_sets/scene_scale.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
-#include "numpy_median.h"
+#include "ugs/eval/numpy_median.h"
 
 namespace ugs {
-using eval_internal::NumpyMedian;
 
 CameraToObject EstimateCameraToObject(const std::vector<Rigid3d>& cam_from_world) {
   if (cam_from_world.size() < 2)

@@ -1,5 +1,5 @@
-// Prior error distributions from real pose files (ugs/eval/prior_errors.h).
-#include "ugs/eval/prior_errors.h"
+// Prior error distributions from real pose files (ugs/query_sets/prior_errors.h).
+#include "ugs/query_sets/prior_errors.h"
 
 #include <algorithm>
 #include <charconv>

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "ugs/eval/prior_errors.h"
+#include "ugs/query_sets/prior_errors.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/queries.h"
 

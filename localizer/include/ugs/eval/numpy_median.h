@@ -1,4 +1,4 @@
-// Internal to the eval library: numpy's median, which GS-CPR's and ACE's
+// numpy's median, which GS-CPR's and ACE's
 // scripts report (the mean of the two middle values for an even count;
 // infinities sort last; infinite for no values).
 #pragma once
@@ -7,7 +7,7 @@
 #include <limits>
 #include <vector>
 
-namespace ugs::eval_internal {
+namespace ugs {
 
 inline double NumpyMedian(std::vector<double> values) {
   if (values.empty()) return std::numeric_limits<double>::infinity();
@@ -19,4 +19,4 @@ inline double NumpyMedian(std::vector<double> values) {
   return 0.5 * (lower + upper);
 }
 
-}  // namespace ugs::eval_internal
+}  // namespace ugs

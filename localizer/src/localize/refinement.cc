@@ -1,0 +1,287 @@
+#include "refinement.h"
+
+#include <tbb/parallel_for.h>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <sstream>
+
+#include "ugs/localize/particles.h"
+
+namespace ugs::localize_internal {
+namespace {
+
+// 1-sigma of the camera centre along its worst direction, and of the rotation.
+void CovarianceSigmas(const Eigen::Matrix<double, 6, 6>& covariance, double* centre, double* rotation_deg) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> c(covariance.bottomRightCorner<3, 3>());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> r(covariance.topLeftCorner<3, 3>());
+  *centre = std::sqrt(std::max(c.eigenvalues().maxCoeff(), 0.0));
+  *rotation_deg = std::sqrt(std::max(r.eigenvalues().maxCoeff(), 0.0)) * 180.0 / M_PI;
+}
+
+void AddTo(StageMs& sum, const StageMs& ms) {
+  sum.render += ms.render;
+  sum.match += ms.match;
+  sum.lift += ms.lift;
+  sum.pnp += ms.pnp;
+  sum.score += ms.score;
+}
+
+}  // namespace
+
+Refinement::Refinement(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
+                       const std::vector<IndexedPrior>& usable, const LocalizeOptions& options,
+                       tbb::task_arena& arena, LocalizeResult* result)
+    : impl_(impl),
+      camera_(camera),
+      usable_(usable),
+      options_(options),
+      arena_(arena),
+      result_(result),
+      levels_(image, camera, *impl.matcher) {}
+
+int Refinement::LevelWidth(const IterationOptions& it) const {
+  return WorkingWidth(it, camera_.width, camera_.height);
+}
+
+void Refinement::Run() {
+  Prepare();
+  DealParticles();
+  PickAppearanceRow();
+  RunIterations();
+  AddStageSums();
+  if (solved_iteration_ < 0) return NoParticleSolved();
+  AdoptWinner();
+  if (result_->status != QueryStatus::kOk) ShortOfOk();
+}
+
+// The photo at every iteration's width (the undistortion was done by
+// levels_' constructor, in the same stage).
+void Refinement::Prepare() {
+  const auto start = Clock::now();
+  for (const IterationOptions& it : options_.iterations) levels_.At(LevelWidth(it));
+  result_->stage_times.push_back({"prepare", MsSince(start)});
+}
+
+// Initial particles, dealt to the priors in turn.
+void Refinement::DealParticles() {
+  const int num_priors = int(usable_.size());
+  num_particles_ = std::max(options_.num_particles, num_priors);
+  particles_.resize(num_particles_);
+  particle_prior_.resize(num_particles_);
+  const IterationOptions& first = options_.iterations.front();
+  for (int m = 0; m < num_particles_; ++m) {
+    particle_prior_[m] = m % num_priors;
+    const Rigid3d& prior = usable_[particle_prior_[m]].second;
+    particles_[m] = options_.keep_unperturbed_prior && m < num_priors
+                        ? prior
+                        : PerturbPose(prior, first.translation_range, first.rotation_range_deg,
+                                      options_.perturbation_frame, MixSeed(options_.seed, 0, m, 2));
+  }
+}
+
+void Refinement::PickAppearanceRow() {
+  if (options_.appearance_embedding != AppearanceEmbedding::kBestAtPrior) return;
+  const auto start = Clock::now();
+  const QueryLevel& first = levels_.At(LevelWidth(options_.iterations.front()));
+  result_->appearance_row = impl_.BestAppearanceRow(first, usable_.front().second, options_, arena_);
+  options_.render.appearance_index = result_->appearance_row;
+  result_->stage_times.push_back({"appearance_row", MsSince(start)});
+}
+
+void Refinement::RunIterations() {
+  const int render_threads = num_particles_ == 1 ? options_.num_threads : 1;
+  for (std::size_t n = 0; n < options_.iterations.size(); ++n) {
+    const IterationOptions& it = options_.iterations[n];
+    const QueryLevel& level = levels_.At(LevelWidth(it));
+    const auto start = Clock::now();
+    outcomes_.assign(num_particles_, {});
+    arena_.execute([&] {
+      tbb::parallel_for(0, num_particles_, [&](int m) {
+        outcomes_[m] = impl_.RunParticle(level, particles_[m], it, options_, render_threads,
+                                         MixSeed(options_.seed, n, m, 1));
+      });
+    });
+    result_->stage_times.push_back({"iteration_" + std::to_string(n + 1), MsSince(start)});
+
+    // Weights, in particle order (deterministic).
+    double total_score = 0;
+    for (const ParticleOutcome& o : outcomes_) total_score += o.trace.score;
+    for (int m = 0; m < num_particles_; ++m) {
+      ParticleOutcome& o = outcomes_[m];
+      o.trace.iteration = int(n);
+      o.trace.particle = m;
+      o.trace.prior_index = usable_[particle_prior_[m]].first;
+      o.trace.weight = total_score > 0 ? o.trace.score / total_score : 0.0;
+      AddTo(stage_sum_, o.ms);
+      result_->particles.push_back(o.trace);
+    }
+    if (std::any_of(outcomes_.begin(), outcomes_.end(), [](const ParticleOutcome& o) { return o.trace.solved; }))
+      solved_outcomes_ = outcomes_, solved_iteration_ = int(n);
+    if (n + 1 < options_.iterations.size()) Resample(n);
+  }
+  last_failure_ = CommonestFailure();
+}
+
+// Resample and perturb for iteration n + 1; the best particle enters it
+// unperturbed when keep_unperturbed_prior is set (elitism).
+void Refinement::Resample(std::size_t n) {
+  std::vector<double> weights(num_particles_);
+  for (int m = 0; m < num_particles_; ++m) weights[m] = outcomes_[m].trace.weight;
+  const int best = int(std::max_element(weights.begin(), weights.end()) - weights.begin());
+  const std::vector<int> picked = SystematicResample(weights, num_particles_, MixSeed(options_.seed, n, 0, 3));
+  const IterationOptions& next = options_.iterations[n + 1];
+  std::vector<Rigid3d> next_particles(num_particles_);
+  std::vector<int> next_prior(num_particles_);
+  for (int m = 0; m < num_particles_; ++m) {
+    const bool elite = options_.keep_unperturbed_prior && m == 0;
+    const int source = elite ? best : picked[m];
+    next_prior[m] = particle_prior_[source];
+    const Rigid3d& pose = outcomes_[source].trace.refined_cam_from_world;
+    next_particles[m] = elite ? pose
+                              : PerturbPose(pose, next.translation_range, next.rotation_range_deg,
+                                            options_.perturbation_frame, MixSeed(options_.seed, n + 1, m, 2));
+  }
+  particles_ = std::move(next_particles);
+  particle_prior_ = std::move(next_prior);
+}
+
+void Refinement::AddStageSums() {
+  result_->stage_times.push_back({"render", stage_sum_.render});
+  result_->stage_times.push_back({"match", stage_sum_.match});
+  result_->stage_times.push_back({"lift", stage_sum_.lift});
+  result_->stage_times.push_back({"pnp", stage_sum_.pnp});
+  result_->stage_times.push_back({"score", stage_sum_.score});
+}
+
+// The commonest failure among the last iteration's unsolved particles.
+std::string Refinement::CommonestFailure() const {
+  std::map<std::string, int> reasons;
+  for (const ParticleOutcome& o : outcomes_)
+    if (!o.trace.solved) ++reasons[o.trace.failure];
+  if (reasons.empty()) return {};
+  return std::max_element(reasons.begin(), reasons.end(), [](const auto& a, const auto& b) {
+           return a.second < b.second;
+         })->first;
+}
+
+const Rigid3d& Refinement::PriorOf(int prior_index) const {
+  return std::find_if(usable_.begin(), usable_.end(), [&](const IndexedPrior& p) {
+           return p.first == prior_index;
+         })->second;
+}
+
+int Refinement::Verify(const Rigid3d& prior, const std::vector<std::pair<Rigid3d, const char*>>& candidates) {
+  IterationOptions support_level;
+  support_level.width = options_.support_width;
+  return impl_.KeepBestSupported(levels_.At(LevelWidth(support_level)), prior, candidates, options_, arena_,
+                                 result_);
+}
+
+// No particle of any iteration found a pose: the photometric fallback from
+// the prior, verified, or `failed`.
+void Refinement::NoParticleSolved() {
+  result_->status = QueryStatus::kFailed;
+  result_->reason = "no particle found a pose (" + std::to_string(num_particles_) + " tried): " + last_failure_;
+  if (!options_.photometric_fallback) return;
+  // Adopted, the aligned pose is an estimate without PnP evidence.
+  const Rigid3d prior = result_->cam_from_world;
+  bool adopted =
+      impl_.PhotometricFallback(levels_.undistorted(), levels_.pinhole(), options_, arena_, result_);
+  if (adopted && options_.verify_low_confidence && Verify(prior, {{result_->cam_from_world, "photometric"}}) == 0) {
+    result_->cam_from_world = prior;
+    result_->pose_source = PoseSource::kPrior;
+    adopted = false;
+  }
+  result_->status = adopted ? QueryStatus::kLowConfidence : QueryStatus::kFailed;
+}
+
+// The final pose from the solved particles of the last iteration, or of the
+// latest one that had any; its status from its evidence.
+void Refinement::AdoptWinner() {
+  std::vector<int> solved;
+  for (int m = 0; m < num_particles_; ++m)
+    if (solved_outcomes_[m].trace.solved) solved.push_back(m);
+  int best = solved.front();
+  for (int m : solved)
+    if (solved_outcomes_[m].trace.score > solved_outcomes_[best].trace.score) best = m;
+  const ParticleOutcome& winner = solved_outcomes_[best];
+  result_->prior_index = winner.trace.prior_index;
+  result_->num_inliers = winner.pnp.num_inliers;
+  result_->score = winner.trace.score;
+  result_->covariance = winner.pnp.covariance;
+  result_->covariance_valid = winner.pnp.covariance_valid;
+  result_->cam_from_world = winner.pnp.cam_from_world;
+  result_->pose_source = PoseSource::kPnp;
+  result_->correspondences = winner.correspondences;
+  if (options_.final_pose == FinalPose::kWeightedMean) {
+    std::vector<Rigid3d> poses;
+    std::vector<double> weights;
+    for (int m : solved) {
+      poses.push_back(solved_outcomes_[m].pnp.cam_from_world);
+      weights.push_back(solved_outcomes_[m].trace.weight);
+    }
+    if (std::accumulate(weights.begin(), weights.end(), 0.0) > 0)
+      result_->cam_from_world = WeightedMeanPose(poses, weights);
+  }
+  result_->reason = MissingEvidence();
+  result_->status = result_->reason.empty() ? QueryStatus::kOk : QueryStatus::kLowConfidence;
+}
+
+// `ok` is earned by evidence: empty when the pose has it, else what it lacks.
+std::string Refinement::MissingEvidence() const {
+  std::ostringstream why;
+  double centre_sigma = 0, rotation_sigma_deg = 0;
+  if (result_->covariance_valid) CovarianceSigmas(result_->covariance, &centre_sigma, &rotation_sigma_deg);
+  if (result_->num_inliers < options_.ok_min_inliers) {
+    why << "only " << result_->num_inliers << " inliers (ok needs " << options_.ok_min_inliers << ")";
+  } else if (!result_->covariance_valid) {
+    why << "the pose covariance is not available (degenerate geometry)";
+  } else if (centre_sigma > options_.ok_max_centre_sigma) {
+    why << "camera centre sigma " << centre_sigma << " exceeds " << options_.ok_max_centre_sigma;
+  } else if (rotation_sigma_deg > options_.ok_max_rotation_sigma_deg) {
+    why << "rotation sigma " << rotation_sigma_deg << " deg exceeds " << options_.ok_max_rotation_sigma_deg;
+  }
+  if (solved_iteration_ + 1 != int(options_.iterations.size())) {
+    // A finer iteration that finds nothing is evidence against the pose.
+    if (!why.str().empty()) why << "; ";
+    why << "iteration " << options_.iterations.size() << " found no pose (" << last_failure_
+        << "), the pose is iteration " << solved_iteration_ + 1 << "'s";
+  }
+  return why.str();
+}
+
+// A particle's pose short of `ok`: the photometric fallback may align it
+// further; with verify_low_confidence the better supported of the two is
+// kept only where it beats the prior's support, else the query fails with
+// the prior.
+void Refinement::ShortOfOk() {
+  const Rigid3d particle_pose = result_->cam_from_world;
+  const PoseSource particle_source = result_->pose_source;
+  const Eigen::Matrix<double, 6, 6> particle_covariance = result_->covariance;
+  const bool particle_covariance_valid = result_->covariance_valid;
+  const bool adopted = options_.photometric_fallback &&
+                       impl_.PhotometricFallback(levels_.undistorted(), levels_.pinhole(), options_, arena_, result_);
+  if (!options_.verify_low_confidence) return;
+  std::vector<std::pair<Rigid3d, const char*>> candidates = {{particle_pose, "particle"}};
+  if (adopted) candidates.push_back({result_->cam_from_world, "photometric"});
+  const int kept = Verify(PriorOf(result_->prior_index), candidates);
+  if (kept == 0) {
+    result_->status = QueryStatus::kFailed;
+    result_->cam_from_world = PriorOf(result_->prior_index);
+    result_->pose_source = PoseSource::kPrior;
+    result_->covariance_valid = false;
+    result_->correspondences.clear();
+  } else if (kept == 1 && adopted) {
+    // The particle's pose is better supported than the aligned one.
+    result_->cam_from_world = particle_pose;
+    result_->pose_source = particle_source;
+    result_->covariance = particle_covariance;
+    result_->covariance_valid = particle_covariance_valid;
+  }
+}
+
+}  // namespace ugs::localize_internal

@@ -1,0 +1,69 @@
+// One query's refinement (Localizer::Refine), step by step: prepare the
+// photo's levels, deal the particles to the priors, run the iterations
+// (render, match, lift, solve, score; resample, perturb), take the final
+// pose, grade its evidence, and fall back or verify where it is short of
+// `ok`. Internal to the Localizer; one object per Refine call.
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "localizer_impl.h"
+
+namespace ugs::localize_internal {
+
+// A prior as Refine uses it: its index in the caller's list and the pose.
+using IndexedPrior = std::pair<int, Rigid3d>;
+
+class Refinement {
+ public:
+  // usable: the valid priors (at least one); result already holds the
+  // first of them. Runs inside the caller's arena (options.num_threads).
+  Refinement(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
+             const std::vector<IndexedPrior>& usable, const LocalizeOptions& options, tbb::task_arena& arena,
+             LocalizeResult* result);
+
+  // Fills the result but its "total" stage and the dropped-prior note.
+  void Run();
+
+ private:
+  void Prepare();
+  void DealParticles();
+  void PickAppearanceRow();
+  void RunIterations();
+  void Resample(std::size_t n);
+  void AddStageSums();
+  std::string CommonestFailure() const;
+  void NoParticleSolved();
+  void AdoptWinner();
+  std::string MissingEvidence() const;
+  void ShortOfOk();
+  // KeepBestSupported at the verification's level.
+  int Verify(const Rigid3d& prior, const std::vector<std::pair<Rigid3d, const char*>>& candidates);
+  const Rigid3d& PriorOf(int prior_index) const;
+  int LevelWidth(const IterationOptions& it) const;
+
+  const Localizer::Impl& impl_;
+  const PinholeCamera& camera_;
+  const std::vector<IndexedPrior>& usable_;
+  LocalizeOptions options_;  // copied: the appearance row chosen goes into its renders
+  tbb::task_arena& arena_;
+  LocalizeResult* result_;
+  QueryLevels levels_;
+
+  int num_particles_ = 0;
+  std::vector<Rigid3d> particles_;
+  std::vector<int> particle_prior_;  // index into usable_
+  StageMs stage_sum_;
+  std::vector<ParticleOutcome> outcomes_;  // of the last iteration run
+  // The latest iteration in which some particle found a pose: when a finer
+  // iteration finds none (the map's errors exceed its threshold in pixels,
+  // or its perturbations left the basin), its coarser estimate is still far
+  // better than the prior.
+  std::vector<ParticleOutcome> solved_outcomes_;
+  int solved_iteration_ = -1;
+  std::string last_failure_;
+};
+
+}  // namespace ugs::localize_internal
