@@ -60,7 +60,10 @@ set(UGS_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real da
 add_subdirectory(formats)
 add_subdirectory(localizer)
 add_subdirectory(mapper)
-if(UGS_BUILD_TOOLS)
+# The tests run two of the tools (ugs-make-queries, ugs-localization-figures):
+# tools/ defines those whenever tests or tools are on, the benches only with
+# UGS_BUILD_TOOLS.
+if(UGS_BUILD_TOOLS OR UGS_BUILD_TESTS)
   add_subdirectory(tools)
 endif()
 if(UGS_BUILD_TESTS)

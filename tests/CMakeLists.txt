@@ -1,9 +1,11 @@
 include(GoogleTest)
 
 # Test-only helpers shared by the render, gradient and mapper tests: a slow,
-# obvious reference renderer, random scenes, finite differences.
+# independent reference renderer (and a float mirror of the production
+# arithmetic for the clipping test), random scenes, finite differences.
 add_library(ugs_render_test_support STATIC render_support/scaffold_models.cc render_support/random_scene.cc
-                                           render_support/reference_renderer.cc)
+                                           render_support/real_sh.cc render_support/reference_renderer.cc
+                                           render_support/float_mirror_renderer.cc)
 target_include_directories(ugs_render_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ugs_render_test_support PUBLIC ugs_render ugs_formats)
 target_compile_options(ugs_render_test_support PRIVATE -ffp-contract=off)
@@ -41,8 +43,8 @@ ugs_test_executable(formats_scaffold_tests
           formats/scaffold/scaffold_test_util.cc formats/scaffold/torch_archive_test.cc
   LINK ugs_formats_scaffold ugs_libzip nlohmann_json::nlohmann_json)
 ugs_test_executable(render_tests
-  SOURCES render/rasterizer_test.cc render/scaffold_decoder_test.cc render/splat_math_test.cc
-          render/uncertainty_render_test.cc
+  SOURCES render/rasterizer_test.cc render/scaffold_decoder_test.cc render/spherical_harmonics_test.cc
+          render/splat_math_test.cc render/uncertainty_render_test.cc
   LINK ugs_render ugs_render_internal ugs_render_test_support ugs_formats_scaffold nlohmann_json::nlohmann_json
        TBB::tbb)
 ugs_test_executable(gradients_tests

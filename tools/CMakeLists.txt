@@ -9,33 +9,39 @@ function(ugs_tool name source)
                                              UGS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endfunction()
 
-# Synthetic Scaffold-GS models for the benches (never in a production library).
-add_library(ugs_bench_scaffold_models STATIC synthetic_scaffold.cc
-                                            ${CMAKE_SOURCE_DIR}/tests/render_support/scaffold_models.cc)
-target_include_directories(ugs_bench_scaffold_models PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-target_link_libraries(ugs_bench_scaffold_models PUBLIC ugs_render ugs_formats PRIVATE ugs_render_internal)
-
-# Scaffold-GS maps trained from renders of the built-in scene, for the benches
-# that measure trained maps.
-add_library(ugs_bench_scene_training STATIC scene_training.cc)
-target_link_libraries(ugs_bench_scene_training PUBLIC ugs_training ugs_mapper ugs_formats
-                                               PRIVATE ugs_triangulation ugs_render)
-
-# The render bench measures against the tests' reference renderer.
-ugs_tool(ugs-bench-render bench_render.cc ugs_render ugs_mapper ugs_formats)
-target_sources(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests/render_support/reference_renderer.cc)
-target_include_directories(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-ugs_tool(ugs-bench-fisher bench_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_formats)
-ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_render_internal
-         ugs_formats ugs_bench_scaffold_models)
-ugs_tool(ugs-bench-scaffold bench_scaffold.cc ugs_render ugs_mapper ugs_formats ugs_bench_scaffold_models)
-ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffold)
-ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
+# The query and figure tools the CLI tests run (tests/CMakeLists.txt depends on
+# them), defined whenever tools/ is.
 ugs_tool(ugs-make-queries make_queries.cc ugs_eval ugs_formats ${OpenCV_LIBS})
-ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)
-ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval)
-ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)
-ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_mapper ugs_render ugs_formats ugs_bench_scene_training)
-ugs_tool(ugs-bench-triangulation bench_triangulation.cc ugs_triangulation ugs_formats ${OpenCV_LIBS})
-ugs_tool(ugs-bench-train bench_train.cc ugs_training ugs_formats ugs_render ${OpenCV_LIBS})
 ugs_tool(ugs-localization-figures localization_figures.cc ugs_localizer ugs_eval ugs_render ugs_formats ${OpenCV_LIBS})
+
+if(UGS_BUILD_TOOLS)
+  # Synthetic Scaffold-GS models for the benches (never in a production library).
+  add_library(ugs_bench_scaffold_models STATIC synthetic_scaffold.cc
+                                              ${CMAKE_SOURCE_DIR}/tests/render_support/scaffold_models.cc)
+  target_include_directories(ugs_bench_scaffold_models PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  target_link_libraries(ugs_bench_scaffold_models PUBLIC ugs_render ugs_formats PRIVATE ugs_render_internal)
+
+  # Scaffold-GS maps trained from renders of the built-in scene, for the benches
+  # that measure trained maps.
+  add_library(ugs_bench_scene_training STATIC scene_training.cc)
+  target_link_libraries(ugs_bench_scene_training PUBLIC ugs_training ugs_mapper ugs_formats
+                                                 PRIVATE ugs_triangulation ugs_render)
+
+  # The render bench measures against the tests' reference renderer.
+  ugs_tool(ugs-bench-render bench_render.cc ugs_render ugs_mapper ugs_formats)
+  target_sources(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests/render_support/reference_renderer.cc
+                                          ${CMAKE_SOURCE_DIR}/tests/render_support/real_sh.cc)
+  target_include_directories(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  ugs_tool(ugs-bench-fisher bench_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_formats)
+  ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_render_internal
+           ugs_formats ugs_bench_scaffold_models)
+  ugs_tool(ugs-bench-scaffold bench_scaffold.cc ugs_render ugs_mapper ugs_formats ugs_bench_scaffold_models)
+  ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffold)
+  ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ${OpenCV_LIBS})
+  ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_eval ugs_formats)
+  ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval)
+  ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)
+  ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_mapper ugs_render ugs_formats ugs_bench_scene_training)
+  ugs_tool(ugs-bench-triangulation bench_triangulation.cc ugs_triangulation ugs_formats ${OpenCV_LIBS})
+  ugs_tool(ugs-bench-train bench_train.cc ugs_training ugs_formats ugs_render ${OpenCV_LIBS})
+endif()

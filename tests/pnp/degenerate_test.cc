@@ -2,6 +2,7 @@
 // a wild pose reported as a success.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <string>
 
@@ -49,7 +50,7 @@ TEST(UpnpDegenerate, TooFewCorrespondences) {
                                p.correspondences.points3D_in_world.begin() + 6);
   const AbsolutePoseResult r = EstimateAbsolutePoseUpnp(p.camera, six, o);
   ASSERT_TRUE(r.success) << r.failure_reason;
-  EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 5.0);
+  EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.5);  // measured 0.14 deg (1 px noise)
 }
 
 TEST(UpnpDegenerate, NonFiniteCorrespondencesAreLeftOut) {
@@ -66,7 +67,7 @@ TEST(UpnpDegenerate, NonFiniteCorrespondencesAreLeftOut) {
   ASSERT_TRUE(r.success) << r.failure_reason;
   EXPECT_EQ(r.num_valid_correspondences, 270);
   for (int i = 0; i < 300; i += 10) EXPECT_FALSE(r.inlier_mask[i]);
-  EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.5);
+  EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.1);  // measured 0.027 deg
 
   // Nothing valid left: a reason, no pose.
   for (auto& x : p.correspondences.points3D_in_world) x.z() = NAN;
@@ -93,9 +94,11 @@ TEST(UpnpDegenerate, HugeCoordinates) {
   const AbsolutePoseResult shifted = EstimateAbsolutePoseUpnp(p.camera, utm, Options());
   const AbsolutePoseResult plain = EstimateAbsolutePoseUpnp(p.camera, p.correspondences, Options());
   ASSERT_TRUE(shifted.success && plain.success) << shifted.failure_reason;
-  EXPECT_LT(RotationErrorDegrees(shifted.cam_from_world, truth), 0.5);
-  EXPECT_LT(CentreError(shifted.cam_from_world, truth), 0.03);
-  EXPECT_LT(CentreError(shifted.cam_from_world, truth) - CentreError(plain.cam_from_world, p.cam_from_world), 1e-6);
+  EXPECT_LT(RotationErrorDegrees(shifted.cam_from_world, truth), 0.1);  // measured 0.025 deg
+  EXPECT_LT(CentreError(shifted.cam_from_world, truth), 0.005);         // measured 0.14 cm
+  // The offset costs only double rounding at 5e6 m: measured 4.7e-9 m.
+  EXPECT_LT(std::abs(CentreError(shifted.cam_from_world, truth) - CentreError(plain.cam_from_world, p.cam_from_world)),
+            2e-8);
 }
 
 TEST(UpnpDegenerate, CollinearAndIdenticalPoints) {
@@ -160,8 +163,9 @@ TEST(UpnpDegenerate, CoplanarSceneWorksForBothSolvers) {
     o.solver = solver;
     const AbsolutePoseResult r = EstimateAbsolutePoseUpnp(p.camera, planar, o);
     ASSERT_TRUE(r.success) << r.failure_reason;
-    EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 1.0);
-    EXPECT_LT(CentreError(r.cam_from_world, p.cam_from_world), 0.05);
+    // Measured worst of the two solvers: 0.039 deg / 0.19 cm.
+    EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.15);
+    EXPECT_LT(CentreError(r.cam_from_world, p.cam_from_world), 0.006);
   }
 }
 

@@ -86,7 +86,8 @@ TEST(EPnP, AccurateWithNoise) {
       const Problem p = RandomProblem(rng, 100, planar, 0.5 / 500.0);
       PoseRt pose;
       ASSERT_TRUE(SolveEPnP(p.normalized.data(), p.world.data(), 100, &pose));
-      EXPECT_LT(RotationAngleDegrees(pose.rotation, p.truth.rotation), 1.0) << "planar " << planar;
+      // Measured worst over the 100 trials: 0.21 deg.
+      EXPECT_LT(RotationAngleDegrees(pose.rotation, p.truth.rotation), 0.7) << "planar " << planar;
     }
   }
 }

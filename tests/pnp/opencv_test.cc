@@ -20,8 +20,9 @@ TEST(OpenCvBaseline, GsCprEpnpRecoversThePose) {
     o.max_reprojection_error = 2.0;
     const AbsolutePoseResult r = EstimateAbsolutePoseOpenCv(p.camera, p.correspondences, o);
     ASSERT_TRUE(r.success) << OpenCvPnpFlagName(flags) << ": " << r.failure_reason;
-    EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.5) << OpenCvPnpFlagName(flags);
-    EXPECT_LT(CentreError(r.cam_from_world, p.cam_from_world), 0.03) << OpenCvPnpFlagName(flags);
+    // Measured worst of the three flags: 0.087 deg / 0.28 cm.
+    EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.3) << OpenCvPnpFlagName(flags);
+    EXPECT_LT(CentreError(r.cam_from_world, p.cam_from_world), 0.01) << OpenCvPnpFlagName(flags);
     EXPECT_EQ(r.num_valid_correspondences, 299);
     EXPECT_FALSE(r.inlier_mask[7]);
     EXPECT_EQ(r.num_inliers, std::count(r.inlier_mask.begin(), r.inlier_mask.end(), 1));
@@ -29,7 +30,9 @@ TEST(OpenCvBaseline, GsCprEpnpRecoversThePose) {
     for (std::size_t i = 0; i < r.inlier_mask.size(); ++i) false_positive += r.inlier_mask[i] && !p.is_inlier[i];
     EXPECT_LE(false_positive, 2);
     EXPECT_GT(r.num_inliers, 150);
-    EXPECT_LT(r.rms_reprojection_error, 2.0);
+    // The truncated Rayleigh rms of 1 px noise cut at 2 px, 1.172 px
+    // (ransac_test.cc); measured 1.24.
+    EXPECT_NEAR(r.rms_reprojection_error, 1.172, 0.15) << OpenCvPnpFlagName(flags);
   }
 }
 

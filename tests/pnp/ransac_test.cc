@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <vector>
 
 #include "ugs/pnp/absolute_pose.h"
@@ -25,15 +26,20 @@ SyntheticPnpProblem Problem(double outliers, std::uint64_t seed, bool depth_erro
   return MakeSyntheticPnpProblem(po);
 }
 
-void ExpectRecovers(double outliers, MinimalSolver solver, int problems) {
+// Worst over the problems of each call: max_rotation_deg, max_centre_m
+// (metres); each call's figures are 3-4x the worst measured over its seeds.
+void ExpectRecovers(double outliers, MinimalSolver solver, int problems, double max_rotation_deg,
+                    double max_centre_m) {
   for (int k = 0; k < problems; ++k) {
     const SyntheticPnpProblem p = Problem(outliers, 100 + k);
     UpnpRansacOptions o = BenchOptions();
     o.solver = solver;
+    const auto start = std::chrono::steady_clock::now();
     const AbsolutePoseResult r = EstimateAbsolutePoseUpnp(p.camera, p.correspondences, o);
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     ASSERT_TRUE(r.success) << "outliers " << outliers << " problem " << k << ": " << r.failure_reason;
-    EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.5) << k;
-    EXPECT_LT(CentreError(r.cam_from_world, p.cam_from_world), 0.03) << k;
+    EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), max_rotation_deg) << k;
+    EXPECT_LT(CentreError(r.cam_from_world, p.cam_from_world), max_centre_m) << k;
     // The inliers are nearly all true inliers, and most true inliers are in.
     int true_positive = 0, true_inliers = 0;
     for (std::size_t i = 0; i < p.is_inlier.size(); ++i) {
@@ -43,18 +49,30 @@ void ExpectRecovers(double outliers, MinimalSolver solver, int problems) {
     EXPECT_EQ(r.num_inliers, std::count(r.inlier_mask.begin(), r.inlier_mask.end(), 1));
     EXPECT_GE(true_positive, r.num_inliers - 2) << k;
     EXPECT_GE(true_positive, 0.75 * true_inliers) << k;
-    EXPECT_LT(r.rms_reprojection_error, 2.0);
+    // 1 px Gaussian noise per coordinate, inliers cut at 2 px: the rms of a
+    // Rayleigh(1) radius truncated at 2 is sqrt(2 (1 - 3 e^-2) / (1 - e^-2))
+    // = 1.172 px (measured 1.21-1.23: a few near-threshold outliers join).
+    EXPECT_NEAR(r.rms_reprojection_error, 1.172, 0.15) << k;
     EXPECT_GT(r.weighted_inlier_ratio, 0.0);
+    EXPECT_LE(r.weighted_inlier_ratio, 1.0);
     EXPECT_GT(r.num_iterations, 0);
-    EXPECT_GE(r.time_ms, 0.0);
+    // The reported time is the call's own: positive, and within the wall
+    // time measured around it.
+    EXPECT_GT(r.time_ms, 0.0);
+    EXPECT_LE(r.time_ms, wall_ms);
   }
 }
 
-TEST(UpnpRansac, RecoversThePoseAtHalfOutliers) { ExpectRecovers(0.5, MinimalSolver::kP3P, 10); }
+// Measured worst over the seeds: 0.049 deg / 0.15 cm.
+TEST(UpnpRansac, RecoversThePoseAtHalfOutliers) { ExpectRecovers(0.5, MinimalSolver::kP3P, 10, 0.15, 0.005); }
 
-TEST(UpnpRansac, RecoversThePoseAt85PercentOutliers) { ExpectRecovers(0.85, MinimalSolver::kP3P, 8); }
+// Measured worst: 0.088 deg / 0.33 cm.
+TEST(UpnpRansac, RecoversThePoseAt85PercentOutliers) { ExpectRecovers(0.85, MinimalSolver::kP3P, 8, 0.3, 0.012); }
 
-TEST(UpnpRansac, EpnpSolverRecoversThePoseAtModerateOutliers) { ExpectRecovers(0.3, MinimalSolver::kEPnP, 3); }
+// Measured worst: 0.028 deg / 0.10 cm.
+TEST(UpnpRansac, EpnpSolverRecoversThePoseAtModerateOutliers) {
+  ExpectRecovers(0.3, MinimalSolver::kEPnP, 3, 0.1, 0.004);
+}
 
 TEST(UpnpRansac, StopsEarlyWithFewOutliers) {
   const SyntheticPnpProblem p = Problem(0.1, 7);
@@ -78,11 +96,12 @@ TEST(UpnpRansac, SameSeedSameOutput) {
   EXPECT_EQ(a.inlier_mask, b.inlier_mask);
   EXPECT_EQ(a.num_iterations, b.num_iterations);
   EXPECT_EQ(a.covariance, b.covariance);
-  // Another seed draws other samples (but finds the same pose).
+  // Another seed draws other samples but ends on the same inlier set, so
+  // the final refinement gives the same pose (measured: 0 deg apart).
   o.seed = 1;
   const AbsolutePoseResult c = EstimateAbsolutePoseUpnp(p.camera, p.correspondences, o);
   ASSERT_TRUE(c.success);
-  EXPECT_LT(RotationErrorDegrees(a.cam_from_world, c.cam_from_world), 0.05);
+  EXPECT_LT(RotationErrorDegrees(a.cam_from_world, c.cam_from_world), 1e-3);
 }
 
 // beta = 0 makes every weight exp(0) + epsilon, exactly what no uncertainty
@@ -150,7 +169,7 @@ TEST(UpnpRansac, InlierSumScoringAlsoRecovers) {
   o.scoring = ScoringMethod::kWeightedInlierSum;
   const AbsolutePoseResult r = EstimateAbsolutePoseUpnp(p.camera, p.correspondences, o);
   ASSERT_TRUE(r.success) << r.failure_reason;
-  EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.5);
+  EXPECT_LT(RotationErrorDegrees(r.cam_from_world, p.cam_from_world), 0.15);  // measured 0.037 deg
 }
 
 }  // namespace

@@ -31,7 +31,7 @@ TEST(RefineAbsolutePose, ConvergesToTheTruthOnExactData) {
     EXPECT_TRUE(s.converged);
     EXPECT_LT(s.final_cost, 1e-12 + 1e-12 * s.initial_cost);
     EXPECT_LT(RotationErrorDegrees(pose, p.cam_from_world), 1e-8);
-    EXPECT_LT(CentreError(pose, p.cam_from_world), 1e-9);
+    EXPECT_LT(CentreError(pose, p.cam_from_world), 1e-12);  // exact data: measured 8e-16 m
   }
 }
 
@@ -47,15 +47,15 @@ TEST(RefineAbsolutePose, RobustLossIgnoresOutliersAndWeightsSelect) {
   o.loss_scale = 1.0;
   Rigid3d robust = Perturbed(p.cam_from_world, 0.3, Eigen::Vector3d(0.01, 0, 0));
   RefineAbsolutePose(p.camera, c.points2D, c.points3D_in_world, {}, o, &robust);
-  EXPECT_LT(RotationErrorDegrees(robust, p.cam_from_world), 0.3);
+  EXPECT_LT(RotationErrorDegrees(robust, p.cam_from_world), 0.1);  // measured 0.028 deg
   // Weights 0 on the outliers: plain least squares on the inliers is accurate.
   std::vector<double> weights(c.points2D.size());
   for (std::size_t i = 0; i < weights.size(); ++i) weights[i] = p.is_inlier[i] ? 1.0 : 0.0;
   o.loss = RobustLoss::kTrivial;
   Rigid3d selected = Perturbed(p.cam_from_world, 0.3, Eigen::Vector3d(0.01, 0, 0));
   RefineAbsolutePose(p.camera, c.points2D, c.points3D_in_world, weights, o, &selected);
-  EXPECT_LT(RotationErrorDegrees(selected, p.cam_from_world), 0.1);
-  EXPECT_LT(CentreError(selected, p.cam_from_world), 0.01);
+  EXPECT_LT(RotationErrorDegrees(selected, p.cam_from_world), 0.1);  // measured 0.027 deg
+  EXPECT_LT(CentreError(selected, p.cam_from_world), 0.005);         // measured 0.15 cm
 }
 
 TEST(RefineAbsolutePose, RejectsBadInput) {

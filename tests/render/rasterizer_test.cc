@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
+#include "render_support/float_mirror_renderer.h"
 #include "render_support/random_scene.h"
 #include "render_support/reference_renderer.h"
 
@@ -13,29 +15,61 @@ namespace {
 
 using testing::RandomScene;
 using testing::RandomSceneOptions;
-using testing::ReferenceRender;
 using testing::TestCamera;
 using testing::TestPose;
 
-float MaxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
+// Largest |fast - reference| over the pixels the reference does not mark
+// ambiguous, `per_pixel` values per pixel.
+float MaxAbsDiff(const std::vector<float>& a, const std::vector<float>& b, const std::vector<uint8_t>& ambiguous,
+                 int per_pixel) {
   EXPECT_EQ(a.size(), b.size());
   float worst = 0.f;
-  for (std::size_t i = 0; i < a.size() && i < b.size(); ++i) worst = std::max(worst, std::abs(a[i] - b[i]));
+  for (std::size_t i = 0; i < a.size() && i < b.size(); ++i)
+    if (!ambiguous[i / per_pixel]) worst = std::max(worst, std::abs(a[i] - b[i]));
   return worst;
 }
 
+// The fast path against the independent double-precision reference. The
+// values differ by the float path's rounding; measured over every scene of
+// this file at most: rgb 8.7e-6, alpha 7.4e-6, depth 2.9e-5 (a ratio over a
+// small weight sum), median depth 2.4e-7, extra channels (values to 2.1)
+// 1.4e-5; the tolerances are 3-4x those. Ambiguous pixels (a decision within
+// float rounding of its threshold) measured at most 0.26 % of a random
+// frame, hence max_ambiguous 1 % by default.
 void ExpectMatchesReference(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& pose,
-                            const RenderOptions& options, const ExtraChannels& extra = {}) {
+                            const RenderOptions& options, const ExtraChannels& extra = {},
+                            double max_ambiguous = 0.01) {
   RenderSummary summary;
   const RenderResult fast = Render(cloud, camera, pose, options, extra, &summary);
-  const RenderResult reference = ReferenceRender(cloud, camera, pose, options, extra);
+  const testing::ReferenceImage reference = testing::ReferenceRenderWithMargins(cloud, camera, pose, options, extra);
+  const RenderResult& ref = reference.result;
+  const std::vector<uint8_t>& ambiguous = reference.ambiguous;
   ASSERT_GT(summary.num_visible, 0u);
-  EXPECT_LE(MaxAbsDiff(fast.rgb, reference.rgb), 1e-5f);
-  EXPECT_LE(MaxAbsDiff(fast.alpha, reference.alpha), 1e-5f);
-  EXPECT_LE(MaxAbsDiff(fast.depth, reference.depth), 1e-5f);
-  EXPECT_LE(MaxAbsDiff(fast.depth_median, reference.depth_median), 1e-5f);
-  EXPECT_LE(MaxAbsDiff(fast.extra, reference.extra), 1e-5f);
-  EXPECT_EQ(fast.n_contrib, reference.n_contrib);
+  const std::size_t pixels = fast.alpha.size();
+  EXPECT_LE(reference.num_ambiguous, max_ambiguous * pixels);
+  EXPECT_LE(MaxAbsDiff(fast.rgb, ref.rgb, ambiguous, 3), 3e-5f);
+  EXPECT_LE(MaxAbsDiff(fast.alpha, ref.alpha, ambiguous, 1), 3e-5f);
+  EXPECT_LE(MaxAbsDiff(fast.depth, ref.depth, ambiguous, 1), 1e-4f);
+  EXPECT_LE(MaxAbsDiff(fast.depth_median, ref.depth_median, ambiguous, 1), 1e-6f);
+  if (extra.count > 0) {
+    EXPECT_LE(MaxAbsDiff(fast.extra, ref.extra, ambiguous, extra.count), 5e-5f);
+  }
+  std::size_t contributors_differ = 0;
+  for (std::size_t p = 0; p < pixels; ++p) contributors_differ += !ambiguous[p] && fast.n_contrib[p] != ref.n_contrib[p];
+  EXPECT_EQ(contributors_differ, 0u);
+}
+
+// The fast path against the float mirror of its own arithmetic without
+// tiles or alpha box: every value and count must agree (to the bit in
+// practice).
+void ExpectMatchesFloatMirror(const GaussianCloud& cloud, const PinholeCamera& camera, const Rigid3d& pose,
+                              const RenderOptions& options) {
+  const RenderResult fast = Render(cloud, camera, pose, options);
+  const RenderResult mirror = testing::FloatMirrorRender(cloud, camera, pose, options);
+  const std::vector<uint8_t> none(fast.alpha.size(), 0);
+  EXPECT_LE(MaxAbsDiff(fast.rgb, mirror.rgb, none, 3), 1e-5f);
+  EXPECT_LE(MaxAbsDiff(fast.alpha, mirror.alpha, none, 1), 1e-5f);
+  EXPECT_EQ(fast.n_contrib, mirror.n_contrib);
 }
 
 class RasterizerVsReference : public ::testing::TestWithParam<int> {};
@@ -51,6 +85,10 @@ TEST_P(RasterizerVsReference, MatchesOnRandomScenes) {
     options.background[0] = 0.2f;
     options.background[2] = 1.0f;
     ExpectMatchesReference(cloud, TestCamera(), TestPose(), options);
+    // The map's degree truncated by the option: the dropped bands must not
+    // be read.
+    options.sh_degree = sh_degree - 1;
+    if (sh_degree > 0) ExpectMatchesReference(cloud, TestCamera(), TestPose(), options);
   }
 }
 
@@ -89,8 +127,8 @@ TEST(Rasterizer, ManyOverlappingGaussiansHitTheTransmittanceStop) {
 }
 
 // The blending skips each Gaussian's pixels outside the box where alpha can
-// reach 1/255 (tile_lists.cc, ClipToAlphaBox), which the reference renderer
-// does not: the contributor counts must agree exactly, on the shapes where
+// reach 1/255 (tile_lists.cc, ClipToAlphaBox), which the float mirror does
+// not: the contributor counts must agree exactly, on the shapes where
 // the box's margins matter: needle-thin, rotated, opacities a hair above
 // 1/255 or near 1, with and without the covariance dilation.
 TEST(Rasterizer, ClippedFootprintsKeepEveryContribution) {
@@ -107,10 +145,14 @@ TEST(Rasterizer, ClippedFootprintsKeepEveryContribution) {
         cloud.log_scales[3 * i + 2] -= 2.0f;
       }
     }
+    // Needles are ill-conditioned: the float conic (a division by
+    // a c - b^2) is off the double truth by up to 6e-3 in alpha here, so
+    // the decisions at the box's margins are the float arithmetic's own:
+    // only its mirror can say which contributions the clip must keep.
     for (float dilation : {0.3f, 0.0f}) {
       RenderOptions options;
       options.covariance_dilation = dilation;
-      ExpectMatchesReference(cloud, TestCamera(), TestPose(), options);
+      ExpectMatchesFloatMirror(cloud, TestCamera(), TestPose(), options);
     }
   }
 }
@@ -233,7 +275,9 @@ TEST(Rasterizer, EqualDepthsKeepIndexOrder) {
     cloud.means[3 * i + 1] = static_cast<float>((v - camera.cy) / camera.fy) * z;
     cloud.means[3 * i + 2] = z;
   }
-  ExpectMatchesReference(cloud, camera, pose, {});
+  // Means on integer pixels put pixel centres exactly on footprint edges:
+  // 2.2 % of the frame measured ambiguous, hence 7 %.
+  ExpectMatchesReference(cloud, camera, pose, {}, {}, 0.07);
 }
 
 TEST(Rasterizer, RendererReusesItsMemoryAcrossFrameSizes) {

@@ -58,8 +58,11 @@ TEST(UncertaintyRender, Eq7MatchesTheReferenceComposite) {
   std::vector<float> u;
   RenderWithUncertainty(renderer, cloud, v, camera, pose, {}, UncertaintyComposite::kPaperEq7, &render, &u);
   const std::vector<float> weighted = DepthWeightedValues(cloud, v, pose);
-  const RenderResult reference = testing::ReferenceRender(cloud, camera, pose, {}, {1, weighted.data()});
+  const testing::ReferenceImage image = testing::ReferenceRenderWithMargins(cloud, camera, pose, {}, {1, weighted.data()});
+  const RenderResult& reference = image.result;
+  EXPECT_LE(image.num_ambiguous, u.size() / 100);
   for (std::size_t p = 0; p < u.size(); ++p) {
+    if (image.ambiguous[p]) continue;  // a blending decision within float rounding of its threshold
     const float expected = reference.n_contrib[p] ? reference.extra[p] / reference.n_contrib[p] : 0.f;
     ASSERT_NEAR(u[p], expected, 1e-5f * (1.f + std::abs(expected)));
   }
