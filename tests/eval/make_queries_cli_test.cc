@@ -47,7 +47,9 @@ ProgramRun RunMakeQueries(const std::string& args, const eval_test::TempDir& dir
 class MakeQueriesCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(MakeQueries())) GTEST_SKIP() << MakeQueries() << " is not built";
+    // eval_tests depends on ugs-make-queries (tests/CMakeLists.txt): a missing
+    // program is a broken build, never a skip.
+    ASSERT_TRUE(fs::exists(MakeQueries())) << MakeQueries() << " is not built";
     CameraSet set;
     for (int i = 0; i < 6; ++i) {
       PosedImage image;

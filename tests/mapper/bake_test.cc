@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -71,26 +72,25 @@ TEST_F(BakeTest, WritesAMapWhoseUncertaintyIsTheDampedInverseFisher) {
   EXPECT_EQ(map.provenance.parameter_set, "mean");
   EXPECT_EQ(map.provenance.source_format, "3dgs-ply");
 
-  // The CSV's mean columns reproduce the baked values.
+  // The CSV holds one row per Gaussian with every raw parameter's
+  // information, non-negative (a sum of squares).
   std::ifstream csv(options.fisher_csv_path);
   std::string line;
   std::getline(csv, line);
   EXPECT_EQ(line.rfind("index,mean_x,mean_y,mean_z,", 0), 0u);
-  std::size_t checked = 0;
-  while (std::getline(csv, line) && checked < 50) {
+  std::size_t rows = 0;
+  while (std::getline(csv, line)) {
     std::stringstream row(line);
     std::string cell;
     std::getline(row, cell, ',');
-    const std::size_t index = std::stoul(cell);
-    double expected = 0;
-    for (int k = 0; k < 3; ++k) {
-      std::getline(row, cell, ',');
-      expected += 1.0 / (std::stod(cell) + options.lambda);
-    }
-    EXPECT_NEAR(map.uncertainty[index], expected, 1e-5 * expected);
-    ++checked;
+    EXPECT_EQ(std::stoul(cell), rows);
+    while (std::getline(row, cell, ',')) ASSERT_GE(std::stod(cell), 0.0) << line;
+    ++rows;
   }
-  EXPECT_EQ(checked, 50u);
+  EXPECT_EQ(rows, scene_.clean.size());
+  // u = sum of three 1 / (H + lambda) with H >= 0: at most 3 / lambda, which
+  // exactly the Gaussians no view constrains keep.
+  for (float u : map.uncertainty) ASSERT_LE(u, 3.0f / options.lambda * (1 + 1e-6f));
 
   const nlohmann::json summary = nlohmann::json::parse(InspectMap(options.output_path));
   EXPECT_EQ(summary["format"], "ugs-map");
@@ -100,6 +100,93 @@ TEST_F(BakeTest, WritesAMapWhoseUncertaintyIsTheDampedInverseFisher) {
   for (std::size_t count : summary["uncertainty_histogram"]["counts"]) histogram_total += count;
   EXPECT_EQ(histogram_total, scene_.clean.size());
   EXPECT_EQ(summary["provenance"]["num_views"], 12);
+}
+
+// The mean Fisher information of one isotropic Gaussian on a camera's
+// optical axis, in closed form (docs/fisher.md, docs/renderer.md): with the
+// black background and T = 1 the rendered channel is f_c = colour_c alpha,
+// alpha = o exp(-r^2 / (2 s2)), s2 = (f s / z)^2 + 0.3 (the EWA covariance
+// is isotropic there and, to first order, does not change with a sideways
+// move), so per pixel at offset (dx, dy) from the mean
+//   d f_c / dX = -colour_c alpha dx / s2 * f / z      (sideways, camera x)
+//   d f_c / dZ = colour_c alpha r^2 / (2 s2^2) * (-2 s^2 f^2 / z^3)  (depth)
+// summed squared over the pixels the renderer blends (alpha >= 1/255; with
+// o = 0.3 that disc lies inside the 3-sigma square). Two views with axis-
+// aligned rotations: world x, y, z are camera (x, y, z) in the first and
+// (-z, y, x) in the second, so each world axis gets one sideways and one
+// depth or two sideways terms, and no cross terms arise.
+struct AxisInformation {
+  double sideways_x = 0, sideways_y = 0, depth = 0;
+};
+
+AxisInformation OnAxisInformation(const PinholeCamera& camera, double z, double s, double opacity,
+                                  const double colour[3]) {
+  const double f = camera.fx, s2 = std::pow(f * s / z, 2) + 0.3;
+  double colour_sq = 0.0;
+  for (int c = 0; c < 3; ++c) colour_sq += colour[c] * colour[c];
+  AxisInformation h;
+  for (int y = 0; y < camera.height; ++y) {
+    for (int x = 0; x < camera.width; ++x) {
+      const double dx = camera.cx - x, dy = camera.cy - y, r2 = dx * dx + dy * dy;
+      const double alpha = opacity * std::exp(-0.5 * r2 / s2);
+      // A pixel this close to the 1/255 skip could go either way in float.
+      EXPECT_GT(std::abs(alpha * 255.0 - 1.0), 1e-4) << x << "," << y;
+      if (alpha < 1.0 / 255.0) continue;
+      h.sideways_x += colour_sq * std::pow(alpha * dx / s2 * f / z, 2);
+      h.sideways_y += colour_sq * std::pow(alpha * dy / s2 * f / z, 2);
+      h.depth += colour_sq * std::pow(alpha * r2 / (2 * s2 * s2) * (-2 * s * s * f * f / (z * z * z)), 2);
+    }
+  }
+  return h;
+}
+
+TEST_F(BakeTest, OneGaussianOnTheAxesOfTwoViewsHasTheClosedFormUncertainty) {
+  const double z = 2.0, s = 0.05, opacity = 0.3, colour[3] = {0.3, 0.6, 0.9};
+  GaussianCloud cloud;
+  cloud.resize(1);
+  cloud.means = {0.f, 0.f, static_cast<float>(z)};
+  cloud.log_scales.assign(3, static_cast<float>(std::log(s)));
+  cloud.rotations = {1.f, 0.f, 0.f, 0.f};
+  cloud.opacity_logits[0] = static_cast<float>(std::log(opacity / (1 - opacity)));
+  for (int c = 0; c < 3; ++c) cloud.sh[c] = static_cast<float>((colour[c] - 0.5) / kShC0);
+  PosedImage front;
+  front.name = "front.png";
+  front.camera.width = 64;
+  front.camera.height = 48;
+  front.camera.fx = front.camera.fy = 100.0;
+  front.camera.cx = 31.5;
+  front.camera.cy = 23.5;
+  PosedImage side = front;  // at (2, 0, 2) looking along world -x: camera (x, y, z) = world (z, y, -x)
+  side.name = "side.png";
+  Eigen::Matrix3d rotation;
+  rotation << 0, 0, 1, 0, 1, 0, -1, 0, 0;
+  side.cam_from_world = Rigid3d(Eigen::Quaterniond(rotation), Eigen::Vector3d(-2, 0, 2));
+  CameraSet views;
+  views.images = {front, side};
+  BakeOptions options = Options();
+  WriteInriaPly(options.map_path, cloud);
+  WriteTransformsJson(options.cameras_path, views);
+  options.fisher_csv_path = (dir_ / "fisher.csv").string();
+  Bake(options);
+
+  const AxisInformation h = OnAxisInformation(front.camera, z, s, opacity, colour);
+  const double expected[3] = {h.sideways_x + h.depth, h.sideways_y + h.sideways_y, h.depth + h.sideways_x};
+  std::ifstream csv(options.fisher_csv_path);
+  std::string line;
+  std::getline(csv, line);
+  std::getline(csv, line);
+  std::stringstream row(line);
+  std::string cell;
+  std::getline(row, cell, ',');
+  double u = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    std::getline(row, cell, ',');
+    EXPECT_NEAR(std::stod(cell), expected[k], 1e-4 * expected[k]) << "mean " << k;
+    u += 1.0 / (expected[k] + options.lambda);
+  }
+  const UncertaintyMap map = ReadMapFile(options.output_path);
+  ASSERT_EQ(map.uncertainty.size(), 1u);
+  EXPECT_NEAR(map.uncertainty[0], u, 1e-4 * u);
 }
 
 TEST_F(BakeTest, RenderOfABakedMapWritesUncertaintyAndItsColourMap) {

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -69,7 +70,10 @@ class CliTest : public ::testing::Test {
     synth_ = nullptr;
   }
   void SetUp() override {
-    if (!fs::exists(UgsMap())) GTEST_SKIP() << UgsMap() << " is not built";
+    // mapper_tests depends on ugs-map and ugs-loc (tests/CMakeLists.txt): a
+    // missing program is a broken build, never a skip.
+    ASSERT_TRUE(fs::exists(UgsMap())) << UgsMap() << " is not built";
+    ASSERT_TRUE(fs::exists(UgsLoc())) << UgsLoc() << " is not built";
   }
 
   // Runs `ugs-map synth` into Scene() unless done; false if it failed.
@@ -123,7 +127,7 @@ TEST_F(CliTest, SynthWritesTheSceneAndSaysWhatItWrote) {
   EXPECT_EQ(photo.height, 120);
 }
 
-TEST_F(CliTest, RenderToPngReproducesTheQueryPhoto) {
+TEST_F(CliTest, RenderToPngWritesTheSceneAtItsSize) {
   ASSERT_TRUE(SceneReady()) << SynthError();
   const std::string out = (Work() / "clean.png").string();
   const RunResult render = RenderClean(UgsMap(), out);
@@ -132,11 +136,36 @@ TEST_F(CliTest, RenderToPngReproducesTheQueryPhoto) {
   const Image image = ReadImage(out);
   EXPECT_EQ(image.width, 160);
   EXPECT_EQ(image.channels, 3);
-  // The query photo is this very render.
-  const RunResult compare =
-      RunProgram(UgsMap(), "compare '" + out + "' '" + (Scene() / "query" / "images" / "0000.png").string() + "'", Work());
-  ASSERT_EQ(compare.exit_code, 0) << compare.err;
-  EXPECT_NE(compare.out.find("PSNR inf"), std::string::npos) << compare.out;
+}
+
+void WriteTinyMapAndCamera(const std::string& map_path, const std::string& camera_path);
+
+// The PNG of the one-Gaussian map against its closed form, not against
+// another render: the Gaussian sits on the optical axis at z = 2 with
+// s = e^-2, so its EWA covariance is (f s / z)^2 + 0.3 times I and each
+// channel (SH all zero: colour 0.5) is 0.5 min(0.99, o exp(-r^2 / (2 s2))),
+// 0 below the 1/255 skip, on black; 8-bit PNG, so within one level.
+TEST_F(CliTest, RenderToPngOfOneGaussianIsItsClosedForm) {
+  const std::string map = (Work() / "closed_form.ply").string(), camera = (Work() / "closed_form.json").string();
+  WriteTinyMapAndCamera(map, camera);
+  const std::string out = (Work() / "closed_form.png").string();
+  const RunResult render = RunProgram(UgsMap(), "render " + MapArgs(map, camera, out), Work());
+  ASSERT_EQ(render.exit_code, 0) << render.err;
+  const Image image = ReadImage(out);
+  ASSERT_EQ(image.width, 32);
+  ASSERT_EQ(image.height, 24);
+  const double opacity = 1.0 / (1.0 + std::exp(-2.0)), s2 = std::pow(30.0 * std::exp(-2.0) / 2.0, 2) + 0.3;
+  int lit = 0;
+  for (int y = 0; y < image.height; ++y) {
+    for (int x = 0; x < image.width; ++x) {
+      const double r2 = std::pow(x - 15.5, 2) + std::pow(y - 11.5, 2);
+      double alpha = std::min(0.99, opacity * std::exp(-0.5 * r2 / s2));
+      if (alpha < 1.0 / 255.0) alpha = 0.0;
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(image.at(x, y, c), 0.5 * alpha, 1.0 / 255.0 + 1e-6) << x << "," << y;
+      lit += alpha > 0.1;
+    }
+  }
+  EXPECT_GT(lit, 20);
 }
 
 TEST_F(CliTest, ImperfectMapRendersWorseButClose) {
@@ -195,7 +224,6 @@ TEST_F(CliTest, InspectPrintsTheContractJson) {
 }
 
 TEST_F(CliTest, UgsLocRendersTheSameBytesAndHasAVersion) {
-  if (!fs::exists(UgsLoc())) GTEST_SKIP() << UgsLoc() << " is not built";
   ASSERT_TRUE(SceneReady()) << SynthError();
   const std::string by_map = (Work() / "by_map.png").string(), by_loc = (Work() / "by_loc.png").string();
   ASSERT_EQ(RenderClean(UgsMap(), by_map).exit_code, 0);
@@ -269,7 +297,11 @@ TEST_F(CliTest, DistortedCameraRendersThePinholeAndSaysSo) {
       RunProgram(UgsMap(), "render " + MapArgs((Scene() / "map.ply").string(), path, (Work() / "d.png").string()), Work());
   ASSERT_EQ(render.exit_code, 0) << render.err;
   EXPECT_NE(render.err.find("distortion"), std::string::npos) << render.err;
-  EXPECT_EQ(ReadText(Work() / "d.png"), ReadText(Scene() / "query" / "images" / "0000.png"));
+  // The same bytes as the camera without its distortion.
+  const RunResult pinhole = RunProgram(
+      UgsMap(), "render " + MapArgs((Scene() / "map.ply").string(), QueryCamera(), (Work() / "p.png").string()), Work());
+  ASSERT_EQ(pinhole.exit_code, 0) << pinhole.err;
+  EXPECT_EQ(ReadText(Work() / "d.png"), ReadText(Work() / "p.png"));
 }
 
 fs::path ScaffoldFixture(const std::string& name) {
@@ -354,7 +386,6 @@ TEST_F(CliTest, HelpEverywhere) {
     EXPECT_EQ(help.exit_code, 0) << args;
     EXPECT_NE(help.out.find("Usage"), std::string::npos) << args;
   }
-  if (!fs::exists(UgsLoc())) return;
   for (const char* args : {"--help", "render --help", "version --help"}) {
     const RunResult help = RunProgram(UgsLoc(), args, Work());
     EXPECT_EQ(help.exit_code, 0) << args;

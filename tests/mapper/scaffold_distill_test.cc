@@ -206,7 +206,7 @@ TEST(ScaffoldDistill, TakesTheVoxelSizeAndConfig) {
 }
 
 // ---------------------------------------------------------------------------
-// ugs-map distill, end to end (skipped when the program is not built).
+// ugs-map distill, end to end (a missing program fails: mapper_tests depends on it).
 
 fs::path UgsMap() { return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "mapper" / "ugs-map"; }
 
@@ -227,7 +227,7 @@ int RunUgsMap(const std::string& args, const fs::path& work, std::string* out, s
 }
 
 TEST(DistillCommand, WritesAScaffoldMapFile) {
-  if (!fs::exists(UgsMap())) GTEST_SKIP() << "ugs-map not built";
+  ASSERT_TRUE(fs::exists(UgsMap())) << UgsMap() << " is not built";  // mapper_tests depends on it
   const fs::path work = fs::temp_directory_path() / ("ugs_distill_cli_" + std::to_string(::getpid()));
   fs::create_directories(work);
   WriteSynthScene((work / "scene").string(), TestSceneOptions());

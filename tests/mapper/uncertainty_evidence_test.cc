@@ -12,6 +12,7 @@
 #include "ugs/formats/map_file.h"
 #include "ugs/formats/splat_io.h"
 #include "ugs/mapper/bake.h"
+#include "ugs/render/rasterizer.h"
 #include "ugs/render/uncertainty_render.h"
 
 namespace ugs {
@@ -95,44 +96,52 @@ TEST_F(UncertaintyEvidenceTest, BakedOverEveryViewTheRegionIsNotSingledOut) {
   EXPECT_GT(e.PaperRatio(), 5.0 * e.ControlPaperRatio());
 }
 
-// The experiment renders U as the runtime does, and bakes as ugs-map bake.
-TEST_F(UncertaintyEvidenceTest, UsesTheProductsBakeAndUncertaintyRender) {
+// The experiment's U is paper Eq. 7, U = (1/N) sum_i u_i d_i alpha_i T_i
+// (docs/uncertainty.md): here recomposed from the definition, the view
+// depths d_i computed in the test and the rasterizer's plain extra-channel
+// composite (sum w e, tested against the reference renderer).
+TEST_F(UncertaintyEvidenceTest, RenderedUncertaintyIsEq7FromItsDefinition) {
   const UncertaintyEvidence& e = *evidence_;
   const UncertaintyEvidenceOptions options = TestOptions();
   const EvidenceView& first = e.views.front();
   const PosedImage& view =
       (first.set == "query" ? e.scene.query_views : e.scene.training_views).images[first.index];
   const EvidenceRender rendered = RenderEvidenceView(e, view, options);
-  Renderer renderer;
-  RenderResult render;
-  std::vector<float> paper, released;
-  RenderWithUncertainty(renderer, e.scene.clean, e.uncertainty, view.camera, view.cam_from_world,
-                        SynthRenderOptions(options.scene), UncertaintyComposite::kPaperEq7, &render, &paper);
-  RenderWithUncertainty(renderer, e.scene.clean, e.uncertainty, view.camera, view.cam_from_world,
-                        SynthRenderOptions(options.scene), UncertaintyComposite::kReleasedCode, &render, &released);
-  ASSERT_EQ(paper.size(), rendered.paper.size());
-  for (std::size_t p = 0; p < paper.size(); ++p) {
-    ASSERT_NEAR(rendered.paper[p], paper[p], 1e-5f * std::abs(paper[p]) + 1e-12f) << p;
-    ASSERT_NEAR(rendered.released[p], released[p], 1e-4f) << p;
+  const GaussianCloud& cloud = e.scene.clean;
+  std::vector<float> u_depth(cloud.size());
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3d mean(cloud.means[3 * i], cloud.means[3 * i + 1], cloud.means[3 * i + 2]);
+    u_depth[i] = static_cast<float>(e.uncertainty[i] * (view.cam_from_world * mean).z());
   }
+  const RenderResult composite =
+      Render(cloud, view.camera, view.cam_from_world, SynthRenderOptions(options.scene), {1, u_depth.data()});
+  ASSERT_EQ(rendered.paper.size(), composite.n_contrib.size());
+  std::size_t covered = 0;
+  for (std::size_t p = 0; p < rendered.paper.size(); ++p) {
+    const uint32_t n = composite.n_contrib[p];
+    const float expected = n ? composite.extra[p] / n : 0.f;
+    ASSERT_NEAR(rendered.paper[p], expected, 1e-5f * std::abs(expected) + 1e-12f) << p;
+    covered += n > 0;
+  }
+  EXPECT_GT(covered, rendered.paper.size() / 2);
+}
 
-  // ugs-map bake over the same views (written as files) bakes the same u.
-  const fs::path dir = fs::temp_directory_path() / ("ugs_evidence_test_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  CameraSet baked;
-  for (int v : e.baked_views) baked.images.push_back(e.scene.training_views.images[v]);
-  BakeOptions bake;
-  bake.map_path = (dir / "map.ply").string();
-  bake.cameras_path = (dir / "train.json").string();
-  bake.output_path = (dir / "map.vdb").string();
-  bake.width = 0;
-  WriteInriaPly(bake.map_path, e.scene.clean);
-  WriteTransformsJson(bake.cameras_path, baked);
-  Bake(bake);
-  const UncertaintyMap map = ReadMapFile(bake.output_path);
-  fs::remove_all(dir);
-  // Same views, same Fisher, same reduction: the same floats.
-  EXPECT_EQ(map.uncertainty, e.uncertainty);
+// Information only adds up over views (H is a sum of squares per view), so
+// u baked over every training view (the control) is at most u baked over
+// the experiment's subset, Gaussian by Gaussian, and both at most 3 / lambda:
+// invariants the bake does not use to compute u.
+TEST_F(UncertaintyEvidenceTest, MoreViewsNeverRaiseTheBakedUncertainty) {
+  const UncertaintyEvidence& e = *evidence_;
+  const double lambda = TestOptions().lambda;
+  ASSERT_EQ(e.control_uncertainty.size(), e.uncertainty.size());
+  std::size_t lower = 0;
+  for (std::size_t i = 0; i < e.uncertainty.size(); ++i) {
+    ASSERT_LE(e.control_uncertainty[i], e.uncertainty[i] * (1 + 1e-5f)) << i;
+    ASSERT_LE(e.uncertainty[i], 3.0 / lambda * (1 + 1e-6)) << i;
+    lower += e.control_uncertainty[i] < 0.5f * e.uncertainty[i];
+  }
+  // The dropped views see the region head-on: its Gaussians gain the most.
+  EXPECT_GE(lower, e.region_gaussians / 2);
 }
 
 TEST(UncertaintyEvidenceOptionsTest, ValidateNamesTheField) {
