@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -24,6 +25,33 @@ LocalizeOptions Quick(const std::string& name) {
   return o;
 }
 
+// The wall-clock stages (prepare, appearance_row, iteration_N, verify,
+// photometric) run one after another inside "total", the last entry, which
+// the call's own wall time bounds; every CPU stage (summed over particles,
+// so it may exceed the wall time with threads) is reported.
+void ExpectStageTimesAddUp(const LocalizeResult& r, double wall_ms, const std::string& name) {
+  ASSERT_FALSE(r.stage_times.empty()) << name;
+  EXPECT_EQ(r.stage_times.back().stage, "total") << name;
+  const double total = r.stage_times.back().ms;
+  EXPECT_GT(total, 0.0) << name;
+  EXPECT_LE(total, wall_ms) << name;
+  double sequential = 0.0;
+  int iterations = 0;
+  for (const StageTime& s : r.stage_times) {
+    EXPECT_GE(s.ms, 0.0) << name << " " << s.stage;
+    const bool wall = s.stage == "prepare" || s.stage == "appearance_row" || s.stage == "verify" ||
+                      s.stage == "photometric" || s.stage.rfind("iteration_", 0) == 0;
+    if (wall) sequential += s.ms;
+    iterations += s.stage.rfind("iteration_", 0) == 0;
+  }
+  EXPECT_GT(iterations, 0) << name;
+  EXPECT_LE(sequential, total * (1 + 1e-9)) << name;
+  for (const char* stage : {"prepare", "render", "match", "lift", "pnp", "score"})
+    EXPECT_TRUE(std::any_of(r.stage_times.begin(), r.stage_times.end(),
+                            [&](const StageTime& s) { return s.stage == stage; }))
+        << name << " " << stage;
+}
+
 TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
   const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
@@ -31,8 +59,11 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
   const Rigid3d prior = PerturbPose(truth, 0.05, 1.5, PerturbationFrame::kCameraCentre, 11);
   ASSERT_GT(CentreError(prior, truth), 0.02);
   for (const std::string name : {"default", "gscpr", "ugs-release"}) {
+    const auto start = std::chrono::steady_clock::now();
     const LocalizeResult r = f.localizer->Refine(photo, f.camera, {prior}, Quick(name));
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     EXPECT_EQ(r.status, QueryStatus::kOk) << name << ": " << r.reason;
+    ExpectStageTimesAddUp(r, wall_ms, name);
     EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << name;
     EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.3) << name;
     EXPECT_GT(r.num_inliers, 30) << name;

@@ -74,7 +74,9 @@ class UgsLocCli : public ::testing::Test {
     delete work_;
   }
   void SetUp() override {
-    if (!fs::exists(UgsLoc())) GTEST_SKIP() << UgsLoc() << " is not built";
+    // The test executable depends on ugs-loc (tests/CMakeLists.txt): a missing
+    // program is a broken build, never a skip.
+    ASSERT_TRUE(fs::exists(UgsLoc())) << UgsLoc() << " is not built";
   }
   static std::string Path(const std::string& name) { return "'" + (*work_ / name).string() + "'"; }
   static fs::path* work_;
