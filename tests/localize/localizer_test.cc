@@ -64,8 +64,9 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
     const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     EXPECT_EQ(r.status, QueryStatus::kOk) << name << ": " << r.reason;
     ExpectStageTimesAddUp(r, wall_ms, name);
-    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << name;
-    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.3) << name;
+    // Measured worst of the three configs: 0.84 mm / 0.024 deg (gscpr).
+    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.003) << name;
+    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.1) << name;
     EXPECT_GT(r.num_inliers, 30) << name;
     EXPECT_TRUE(r.covariance_valid) << name;
     EXPECT_EQ(r.pose_source, PoseSource::kPnp) << name;
@@ -135,8 +136,8 @@ TEST(Localizer, DistortedPhotoWithItsDistortionLocalizesLikeTheUndistortedOne) {
   const LocalizeResult through_lens = f.localizer->Refine(distorted, lens, {prior}, Quick("default"));
   ASSERT_EQ(plain.status, QueryStatus::kOk) << plain.reason;
   ASSERT_EQ(through_lens.status, QueryStatus::kOk) << through_lens.reason;
-  EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 0.01);
-  EXPECT_LT(AngleDeg(through_lens.cam_from_world, truth), 0.3);
+  EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 0.0005);  // measured 0.12 mm
+  EXPECT_LT(AngleDeg(through_lens.cam_from_world, truth), 0.02);         // measured 0.005 deg
   EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 2 * CentreError(plain.cam_from_world, truth) + 0.002);
 }
 
@@ -169,7 +170,7 @@ TEST(Localizer, SeveralPriorsSeedTheParticles) {
   const LocalizeResult r = f.localizer->Refine(photo, f.camera, {turned, good}, Quick("default"));
   EXPECT_EQ(r.status, QueryStatus::kOk) << r.reason;
   EXPECT_EQ(r.prior_index, 1);
-  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01);
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.0005);  // measured 0.098 mm
 }
 
 TEST(Localizer, BadInputFailsWithAReasonAndKeepsThePrior) {
@@ -240,7 +241,7 @@ TEST(Localizer, PosesWithoutOkEvidenceMustBeBetterSupportedThanThePrior) {
   LocalizeResult r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
   EXPECT_EQ(r.status, QueryStatus::kLowConfidence);
   EXPECT_EQ(r.pose_source, PoseSource::kPnp);
-  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01);
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.0003);  // measured 0.075 mm
   EXPECT_NE(r.reason.find("support (matches within 2 px at 512 px): prior"), std::string::npos) << r.reason;
   EXPECT_TRUE(std::any_of(r.stage_times.begin(), r.stage_times.end(),
                           [](const StageTime& s) { return s.stage == "verify"; }));
