@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <vector>
 
@@ -47,14 +48,24 @@ void ExpectRecovers(double outliers, MinimalSolver solver, int problems, double 
       true_inliers += p.is_inlier[i];
     }
     EXPECT_EQ(r.num_inliers, std::count(r.inlier_mask.begin(), r.inlier_mask.end(), 1));
-    EXPECT_GE(true_positive, r.num_inliers - 2) << k;
-    EXPECT_GE(true_positive, 0.75 * true_inliers) << k;
+    // Uniform outliers land within 2 px of their projection with odds ~4e-5
+    // each (measured: no false inlier over every seed), so at most one.
+    EXPECT_GE(true_positive, r.num_inliers - 1) << k;
+    // A 2 px threshold on 1 px noise per coordinate keeps P(Rayleigh(1) < 2)
+    // = 1 - e^-2 = 0.865 of the true inliers; a binomial 4-sigma band
+    // (measured 0.81-0.86, within 1.3 sigma).
+    const double keep = 1.0 - std::exp(-2.0);
+    EXPECT_NEAR(static_cast<double>(true_positive) / true_inliers, keep,
+                4.0 * std::sqrt(keep * (1 - keep) / true_inliers))
+        << k;
     // 1 px Gaussian noise per coordinate, inliers cut at 2 px: the rms of a
     // Rayleigh(1) radius truncated at 2 is sqrt(2 (1 - 3 e^-2) / (1 - e^-2))
     // = 1.172 px (measured 1.21-1.23: a few near-threshold outliers join).
     EXPECT_NEAR(r.rms_reprojection_error, 1.172, 0.15) << k;
-    EXPECT_GT(r.weighted_inlier_ratio, 0.0);
-    EXPECT_LE(r.weighted_inlier_ratio, 1.0);
+    // The weights do not single out the inliers here (no depth errors), so
+    // the weighted ratio is about the kept fraction of the correspondences,
+    // (1 - outliers) 0.865: measured within 0.02 of it.
+    EXPECT_NEAR(r.weighted_inlier_ratio, (1.0 - outliers) * keep, 0.06) << k;
     EXPECT_GT(r.num_iterations, 0);
     // The reported time is the call's own: positive, and within the wall
     // time measured around it.
