@@ -483,8 +483,10 @@ TEST(RasterizerBackward, Means2dIsTheGradientOfTheProjectedMean) {
   const double h = 0.05;
   const double fd_u = (loss_at(camera.cx + h, camera.cy) - loss_at(camera.cx - h, camera.cy)) / (2 * h);
   const double fd_v = (loss_at(camera.cx, camera.cy + h) - loss_at(camera.cx, camera.cy - h)) / (2 * h);
-  EXPECT_NEAR(du, fd_u, 0.05 * std::abs(fd_u) + 1e-3);
-  EXPECT_NEAR(dv, fd_v, 0.05 * std::abs(fd_v) + 1e-3);
+  // Measured 0.40 % (u) and 0.36 % (v) apart: the 1/255 skip makes the
+  // finite difference step over a few pixels' thresholds. 1.5 %: ~4x that.
+  EXPECT_NEAR(du, fd_u, 0.015 * std::abs(fd_u));
+  EXPECT_NEAR(dv, fd_v, 0.015 * std::abs(fd_v));
 }
 
 TEST(RasterizerBackward, RejectsInvalidInput) {
