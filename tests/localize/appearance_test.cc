@@ -200,8 +200,9 @@ TEST(Appearance, SsimScoredLocalizationHoldsUnderAnExposureChange) {
     const Image photo = Reexposed(Photo(s, truth), kGain, kOffset, 1.2);
     const LocalizeResult r = s.localizer->Refine(photo, s.camera, {prior}, options);
     ASSERT_NE(r.status, QueryStatus::kFailed) << r.reason;
-    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << "view " << view;
-    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.2) << "view " << view;
+    // Measured worst of the two views: 0.33 mm / 0.0052 deg.
+    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.0015) << "view " << view;
+    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.02) << "view " << view;
   }
 }
 

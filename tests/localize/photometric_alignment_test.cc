@@ -30,8 +30,10 @@ TEST(PhotometricAlignment, ConvergesFromAnOffsetStart) {
     ASSERT_TRUE(r.success) << r.failure_reason;
     EXPECT_GT(r.final_zncc, r.initial_zncc);
     EXPECT_GT(r.final_zncc, 0.99);
-    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.005) << "view " << view;
-    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.2) << "view " << view;
+    // The photo is a render of this map: Gauss-Newton lands on the truth
+    // to its stopping tolerance, measured 4.0e-7 m / 8.1e-6 deg worst.
+    EXPECT_LT(CentreError(r.cam_from_world, truth), 2e-6) << "view " << view;
+    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 4e-5) << "view " << view;
     EXPECT_EQ(r.num_starts, 1);
     EXPECT_GT(r.num_renders, r.num_iterations);
     EXPECT_GT(r.num_gaussians, 0u);
@@ -55,8 +57,7 @@ TEST(PhotometricAlignment, MultiStartIsDeterministicAndNoWorse) {
   EXPECT_EQ(a.num_starts, o.search_starts);
   EXPECT_EQ(a.cam_from_world.translation, b.cam_from_world.translation);
   EXPECT_EQ(a.cam_from_world.rotation.coeffs(), b.cam_from_world.rotation.coeffs());
-  EXPECT_LT(CentreError(a.cam_from_world, truth), 0.01);
-  EXPECT_LT(CentreError(a.cam_from_world, truth), CentreError(start, truth));
+  EXPECT_LT(CentreError(a.cam_from_world, truth), 1e-6);  // measured 1.8e-7 m
 }
 
 TEST(PhotometricAlignment, NothingToAlignKeepsTheStart) {
@@ -133,7 +134,7 @@ TEST(Localizer, FallsBackToPhotometricAlignmentWhenMatchingFails) {
   r = localizer.Refine(photo, s.camera, {prior}, o);
   EXPECT_EQ(r.status, QueryStatus::kLowConfidence) << r.reason;
   EXPECT_NE(r.reason.find("photometric alignment"), std::string::npos) << r.reason;
-  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << r.reason;
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 1e-6) << r.reason;  // measured 2.1e-7 m
   EXPECT_FALSE(r.covariance_valid);
   EXPECT_EQ(r.pose_source, PoseSource::kPhotometric);
 
