@@ -51,7 +51,8 @@ target_link_libraries(ugs_bench_scene_training PUBLIC ugs_training ugs_mapper ug
 
 # The render bench measures against the tests' reference renderer.
 ugs_tool(ugs-bench-render bench_render.cc ugs_render ugs_mapper ugs_formats)
-target_sources(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests/render_support/reference_renderer.cc)
+target_sources(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests/render_support/reference_renderer.cc
+                                        ${CMAKE_SOURCE_DIR}/tests/render_support/real_sh.cc)
 target_include_directories(ugs-bench-render PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 ugs_tool(ugs-bench-fisher bench_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_formats)
 ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_mapper ugs_render ugs_render_internal

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -24,6 +25,33 @@ LocalizeOptions Quick(const std::string& name) {
   return o;
 }
 
+// The wall-clock stages (prepare, appearance_row, iteration_N, verify,
+// photometric) run one after another inside "total", the last entry, which
+// the call's own wall time bounds; every CPU stage (summed over particles,
+// so it may exceed the wall time with threads) is reported.
+void ExpectStageTimesAddUp(const LocalizeResult& r, double wall_ms, const std::string& name) {
+  ASSERT_FALSE(r.stage_times.empty()) << name;
+  EXPECT_EQ(r.stage_times.back().stage, "total") << name;
+  const double total = r.stage_times.back().ms;
+  EXPECT_GT(total, 0.0) << name;
+  EXPECT_LE(total, wall_ms) << name;
+  double sequential = 0.0;
+  int iterations = 0;
+  for (const StageTime& s : r.stage_times) {
+    EXPECT_GE(s.ms, 0.0) << name << " " << s.stage;
+    const bool wall = s.stage == "prepare" || s.stage == "appearance_row" || s.stage == "verify" ||
+                      s.stage == "photometric" || s.stage.rfind("iteration_", 0) == 0;
+    if (wall) sequential += s.ms;
+    iterations += s.stage.rfind("iteration_", 0) == 0;
+  }
+  EXPECT_GT(iterations, 0) << name;
+  EXPECT_LE(sequential, total * (1 + 1e-9)) << name;
+  for (const char* stage : {"prepare", "render", "match", "lift", "pnp", "score"})
+    EXPECT_TRUE(std::any_of(r.stage_times.begin(), r.stage_times.end(),
+                            [&](const StageTime& s) { return s.stage == stage; }))
+        << name << " " << stage;
+}
+
 TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
   const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
@@ -31,10 +59,14 @@ TEST(Localizer, RefinesAPriorOnTheBuiltInScene) {
   const Rigid3d prior = PerturbPose(truth, 0.05, 1.5, PerturbationFrame::kCameraCentre, 11);
   ASSERT_GT(CentreError(prior, truth), 0.02);
   for (const std::string name : {"default", "gscpr", "ugs-release"}) {
+    const auto start = std::chrono::steady_clock::now();
     const LocalizeResult r = f.localizer->Refine(photo, f.camera, {prior}, Quick(name));
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     EXPECT_EQ(r.status, QueryStatus::kOk) << name << ": " << r.reason;
-    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01) << name;
-    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.3) << name;
+    ExpectStageTimesAddUp(r, wall_ms, name);
+    // Measured worst of the three configs: 0.84 mm / 0.024 deg (gscpr).
+    EXPECT_LT(CentreError(r.cam_from_world, truth), 0.003) << name;
+    EXPECT_LT(AngleDeg(r.cam_from_world, truth), 0.1) << name;
     EXPECT_GT(r.num_inliers, 30) << name;
     EXPECT_TRUE(r.covariance_valid) << name;
     EXPECT_EQ(r.pose_source, PoseSource::kPnp) << name;
@@ -104,8 +136,8 @@ TEST(Localizer, DistortedPhotoWithItsDistortionLocalizesLikeTheUndistortedOne) {
   const LocalizeResult through_lens = f.localizer->Refine(distorted, lens, {prior}, Quick("default"));
   ASSERT_EQ(plain.status, QueryStatus::kOk) << plain.reason;
   ASSERT_EQ(through_lens.status, QueryStatus::kOk) << through_lens.reason;
-  EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 0.01);
-  EXPECT_LT(AngleDeg(through_lens.cam_from_world, truth), 0.3);
+  EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 0.0005);  // measured 0.12 mm
+  EXPECT_LT(AngleDeg(through_lens.cam_from_world, truth), 0.02);         // measured 0.005 deg
   EXPECT_LT(CentreError(through_lens.cam_from_world, truth), 2 * CentreError(plain.cam_from_world, truth) + 0.002);
 }
 
@@ -138,7 +170,7 @@ TEST(Localizer, SeveralPriorsSeedTheParticles) {
   const LocalizeResult r = f.localizer->Refine(photo, f.camera, {turned, good}, Quick("default"));
   EXPECT_EQ(r.status, QueryStatus::kOk) << r.reason;
   EXPECT_EQ(r.prior_index, 1);
-  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01);
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.0005);  // measured 0.098 mm
 }
 
 TEST(Localizer, BadInputFailsWithAReasonAndKeepsThePrior) {
@@ -209,7 +241,7 @@ TEST(Localizer, PosesWithoutOkEvidenceMustBeBetterSupportedThanThePrior) {
   LocalizeResult r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
   EXPECT_EQ(r.status, QueryStatus::kLowConfidence);
   EXPECT_EQ(r.pose_source, PoseSource::kPnp);
-  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.01);
+  EXPECT_LT(CentreError(r.cam_from_world, truth), 0.0003);  // measured 0.075 mm
   EXPECT_NE(r.reason.find("support (matches within 2 px at 512 px): prior"), std::string::npos) << r.reason;
   EXPECT_TRUE(std::any_of(r.stage_times.begin(), r.stage_times.end(),
                           [](const StageTime& s) { return s.stage == "verify"; }));
