@@ -28,6 +28,14 @@ endif()
 if(UGS_SANITIZE)
   add_compile_options(-fsanitize=${UGS_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${UGS_SANITIZE})
+  if(UGS_SANITIZE MATCHES "undefined")
+    # vptr: Debian's libraries (OpenVDB, OpenCV, TBB) are not instrumented,
+    # their types' checks would read uninstrumented vtables. alignment stays
+    # recoverable so that tools/sanitizers/ubsan.supp can silence TBB's
+    # concurrent_hash_map (a sentinel pointer downcast in its header, inlined
+    # into OpenVDB's point tools); UBSAN_OPTIONS halts on everything else.
+    add_compile_options(-fno-sanitize=vptr -fsanitize-recover=alignment)
+  endif()
 endif()
 
 # Debian's OpenVDB ships only a Find module, in its own cmake/OpenVDB folder.
