@@ -107,6 +107,7 @@ TEST(UncertaintyPath, WeightsKeepAShiftedPoorlySeenPatchFromBiasingThePose) {
   const ShiftedPatch& f = GetShiftedPatch();
   ASSERT_GE(f.views.size(), 5u);
   LocalizeOptions uniform = NamedLocalizeConfig("default");
+  uniform.num_particles = 4;  // the test's cost; the figures in docs/localization.md are at 8
   DisableUncertaintyWeights(&uniform);
   LocalizeOptions weighted = uniform;
   EnableUncertaintyWeights(&weighted);
