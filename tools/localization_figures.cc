@@ -222,7 +222,7 @@ int main(int argc, char** argv) {
   try {
     if (!(units_per_metre > 0) || !std::isfinite(units_per_metre))
       throw std::invalid_argument("--units-per-metre must be positive and finite");
-    if (width < 16) throw std::invalid_argument("--width must be at least 16");
+    if (width < 16 || width > 8192) throw std::invalid_argument("--width must be in [16, 8192]");
     const ugs::QuerySet queries = ugs::ReadQueries(queries_path);
     std::vector<std::string> paths = {results_path};
     paths.insert(paths.end(), compare.begin(), compare.end());

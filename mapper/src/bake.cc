@@ -94,7 +94,9 @@ std::string BakeOptions::Validate() const {
     return e.what();
   }
   if (!(lambda > 0.0) || !std::isfinite(lambda)) return "--lambda must be positive, got " + std::to_string(lambda);
-  if (width < 0) return "--width must be >= 0, got " + std::to_string(width);
+  // Fisher renders are width x (its height) floats per channel and thread:
+  // a typo must not ask for gigabytes.
+  if (width < 0 || width > 16384) return "--width must be in [0, 16384] (0: the cameras' own), got " + std::to_string(width);
   if (num_threads < 0) return "--threads must be >= 0, got " + std::to_string(num_threads);
   if (!(voxel_size >= 0.0)) return "--voxel-size must be >= 0, got " + std::to_string(voxel_size);
   return "";

@@ -225,6 +225,9 @@ TEST_F(BakeTest, RejectsBadOptions) {
   options.output = "normals";
   EXPECT_NE(options.Validate().find("normals"), std::string::npos);
   options = Options();
+  options.width = 1000000;  // would render gigapixel Fisher views
+  EXPECT_NE(options.Validate().find("--width must be in [0, 16384]"), std::string::npos);
+  options = Options();
   options.cameras_path = (dir_ / "missing.json").string();
   EXPECT_THROW(Bake(options), FormatError);
 }
