@@ -94,3 +94,8 @@ ugs_test_executable(triangulation_tests
   SOURCES triangulation/eigen_abi_test.cc triangulation/fox_triangulation_test.cc
           triangulation/synthetic_corner.cc triangulation/triangulation_test.cc
   LINK ugs_triangulation ugs_match ugs_render ugs_formats Ceres::ceres nlohmann_json::nlohmann_json TBB::tbb)
+
+# Every .cc file is in a source list (a file left out would silently not be
+# built: tools/check_source_lists.py names it).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME SourceLists.EveryCppFileIsListed COMMAND Python3::Interpreter ${CMAKE_SOURCE_DIR}/tools/check_source_lists.py)
