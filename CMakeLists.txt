@@ -12,12 +12,31 @@ endif()
 option(UGS_NATIVE "Compile for this machine's CPU (-march=native)" ON)
 option(UGS_BUILD_TESTS "Build the tests" ON)
 option(UGS_BUILD_TOOLS "Build the tools/ bench commands" ON)
+# libFuzzer targets for every reader (tests/fuzz, run by tools/fuzz): builds
+# formats/ with ASan + UBSan + coverage and nothing else.
+option(UGS_FUZZ "Build only formats/ and the libFuzzer targets in tests/fuzz (clang)" OFF)
+if(UGS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "UGS_FUZZ needs clang (libFuzzer): configure with CC=clang CXX=clang++")
+  endif()
+  # vptr: the system libraries (OpenVDB, OpenCV) are not instrumented.
+  # alignment stays recoverable so that tests/fuzz/ubsan.supp can silence
+  # TBB's concurrent_hash_map (a sentinel pointer downcast in its header,
+  # inlined into OpenVDB's point tools); UBSAN_OPTIONS halts on the rest.
+  set(UGS_SANITIZE address,undefined)
+  add_compile_options(-fsanitize=fuzzer-no-link,${UGS_SANITIZE} -fno-sanitize=vptr
+                      -fno-sanitize-recover=all -fsanitize-recover=alignment -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${UGS_SANITIZE})
+endif()
 
 # No FMA contraction anywhere: the SIMD renderer and its scalar reference
 # (in the tests) must round identically.
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its AVX-512 headers
 # when Eigen is built with -march=native.
-add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized -ffp-contract=off)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -ffp-contract=off)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 if(UGS_NATIVE)
   add_compile_options(-march=native)
 endif()
@@ -58,6 +77,10 @@ endif()
 set(UGS_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real data folder")
 
 add_subdirectory(formats)
+if(UGS_FUZZ)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 add_subdirectory(localizer)
 add_subdirectory(mapper)
 if(UGS_BUILD_TOOLS)

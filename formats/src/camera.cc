@@ -38,6 +38,17 @@ Eigen::Vector2d DistortWithJacobian(const Distortion& d, const Eigen::Vector2d& 
 std::string PinholeCamera::Validate() const {
   if (width <= 0) return "width is " + std::to_string(width) + " (must be positive)";
   if (height <= 0) return "height is " + std::to_string(height) + " (must be positive)";
+  if (width > kMaxImageSide) {
+    return "width is " + std::to_string(width) + " (at most " + std::to_string(kMaxImageSide) + ")";
+  }
+  if (height > kMaxImageSide) {
+    return "height is " + std::to_string(height) + " (at most " + std::to_string(kMaxImageSide) + ")";
+  }
+  if (static_cast<long long>(width) * height > kMaxImagePixels) {
+    return "size " + std::to_string(width) + "x" + std::to_string(height) + " has " +
+           std::to_string(static_cast<long long>(width) * height) + " pixels (at most " +
+           std::to_string(kMaxImagePixels) + ")";
+  }
   const auto positive = [](const char* name, double v) -> std::string {
     if (std::isfinite(v) && v > 0) return "";
     return std::string(name) + " is " + Text(v) + " (must be positive and finite)";

@@ -392,13 +392,13 @@ std::vector<std::pair<std::string, Literal>> ParseNamespace(std::string_view tex
 
 ScaffoldGsConfig ConfigFromNamespace(const std::vector<std::pair<std::string, Literal>>& args,
                                      const std::string& file) {
-  // Bounds far above any real model (32, 10, 32) that keep every product of
-  // them (7 * n_offsets * feat_dim, ...) well inside int.
+  // The caps of scaffold_gs.h: far above any real model (32, 10, 32), they
+  // keep every product of them (7 * n_offsets * feat_dim, ...) inside int.
   ScaffoldGsConfig c;
-  c.feat_dim = RequireInt(args, "feat_dim", 1, 4096, file);
-  c.n_offsets = RequireInt(args, "n_offsets", 1, 1024, file);
+  c.feat_dim = RequireInt(args, "feat_dim", 1, kMaxScaffoldFeatDim, file);
+  c.n_offsets = RequireInt(args, "n_offsets", 1, kMaxScaffoldOffsets, file);
   c.voxel_size = RequireNumber(args, "voxel_size", file);
-  c.appearance_dim = RequireInt(args, "appearance_dim", 0, 4096, file);
+  c.appearance_dim = RequireInt(args, "appearance_dim", 0, kMaxScaffoldAppearanceDim, file);
   c.use_feat_bank = RequireBool(args, "use_feat_bank", file);
   c.add_opacity_dist = RequireBool(args, "add_opacity_dist", file);
   c.add_cov_dist = RequireBool(args, "add_cov_dist", file);

@@ -7,12 +7,18 @@
 #include <ImfOutputFile.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <optional>
+#include <utility>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
+#include <string_view>
 #include <stdexcept>
 
 #include "ugs/formats/error.h"
@@ -103,10 +109,141 @@ void SampleBilinear(const Image& image, double u, double v, float* out) {
   }
 }
 
+// "<width>x<height>" is refused when a camera of that size would be.
+void CheckImageSize(long long width, long long height, const std::string& path, const std::string& field) {
+  const std::string size = std::to_string(width) + "x" + std::to_string(height);
+  if (width <= 0 || height <= 0) throw FormatError(path, field, "image size " + size + " is empty");
+  if (width > kMaxImageSide || height > kMaxImageSide || width * height > kMaxImagePixels) {
+    throw FormatError(path, field,
+                      "image size " + size + " is beyond the caps (width and height at most " +
+                          std::to_string(kMaxImageSide) + ", at most " + std::to_string(kMaxImagePixels) +
+                          " pixels)");
+  }
+}
+
+std::uintmax_t FileSize(const std::string& path) {
+  std::error_code error;
+  const std::uintmax_t size = std::filesystem::file_size(path, error);
+  if (error) throw FormatError(path, "file", "cannot get size: " + error.message());
+  return size;
+}
+
+// A PNG's IHDR (the first chunk, which the format requires) is checked
+// before OpenCV decodes anything: its size against the caps, its pixel bytes
+// against what deflate can expand the file to. Other formats are left to
+// OpenCV's own limits and checked once decoded.
+void CheckPngHeader(const std::string& path) {
+  constexpr unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  unsigned char head[33] = {};
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(head), sizeof(head));
+  if (in.gcount() < 8 || !std::equal(kSignature, kSignature + 8, head)) return;  // not a PNG
+  if (in.gcount() < std::streamsize(sizeof(head)) || std::string_view(reinterpret_cast<char*>(head + 12), 4) != "IHDR") {
+    throw FormatError(path, "IHDR", "missing or truncated (it must be the first chunk)");
+  }
+  const auto be32 = [&](int at) {
+    return (std::uint32_t(head[at]) << 24) | (std::uint32_t(head[at + 1]) << 16) | (std::uint32_t(head[at + 2]) << 8) |
+           std::uint32_t(head[at + 3]);
+  };
+  const long long width = be32(16), height = be32(20);
+  CheckImageSize(width, height, path, "IHDR");
+  // Colour type 6 (RGBA) of 16-bit samples is the largest: 8 bytes a pixel.
+  const int bit_depth = head[24], colour_type = head[25];
+  const int samples = colour_type == 6 ? 4 : colour_type == 2 ? 3 : colour_type == 4 ? 2 : 1;
+  const long long bytes = width * height * samples * std::max(bit_depth, 8) / 8;
+  const std::uintmax_t file_size = FileSize(path);
+  if (bytes > kMaxPngExpansion * static_cast<long long>(std::min<std::uintmax_t>(file_size, 1ULL << 40))) {
+    throw FormatError(path, "IHDR",
+                      "image size " + std::to_string(width) + "x" + std::to_string(height) + " needs " +
+                          std::to_string(bytes) + " bytes but the file has " + std::to_string(file_size) +
+                          " (deflate expands at most " + std::to_string(kMaxPngExpansion) +
+                          " times): a decompression bomb or a corrupt header");
+  }
+}
+
+// OpenEXR's header reader allocates each attribute from the 32-bit size it
+// reads (an unknown type up to 2 GiB, zero-filled) before anything can check
+// it. So the header is walked first: magic, a single-part file, then each
+// attribute (name, type, size) with its size against the bytes left in the
+// file, up to the empty name that ends the header, within kMaxExrHeaderBytes.
+void CheckExrHeader(const std::string& path, std::uintmax_t file_size) {
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes(static_cast<std::size_t>(std::min<std::uintmax_t>(file_size, kMaxExrHeaderBytes)), '\0');
+  in.read(bytes.data(), std::streamsize(bytes.size()));
+  bytes.resize(static_cast<std::size_t>(std::max<std::streamsize>(in.gcount(), 0)));
+  if (bytes.size() < 8 || bytes.compare(0, 4, "\x76\x2f\x31\x01") != 0) {
+    throw FormatError(path, "magic", "not an OpenEXR file");
+  }
+  const auto flags = static_cast<unsigned char>(bytes[5]);
+  if (flags & 0x10) throw FormatError(path, "version", "multi-part EXR files are not supported");
+  std::size_t pos = 8;
+  const auto text = [&](const char* what) {
+    const std::size_t end = bytes.find('\0', pos);
+    if (end == std::string::npos) {
+      throw FormatError(path, "header",
+                        std::string("attribute ") + what + " runs past the first " +
+                            std::to_string(bytes.size()) + " bytes (headers are read up to " +
+                            std::to_string(kMaxExrHeaderBytes) + ")");
+    }
+    std::string value = bytes.substr(pos, end - pos);
+    pos = end + 1;
+    return value;
+  };
+  const auto le32 = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    for (int i = 3; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(bytes[at + i]);
+    return v;
+  };
+  std::optional<std::pair<long long, long long>> size;  // dataWindow's width and height
+  long long channels = 0;
+  while (true) {
+    const std::string name = text("name");
+    if (name.empty()) break;
+    const std::string type = text("type");
+    if (bytes.size() - pos < 4) throw FormatError(path, name, "attribute size truncated");
+    const std::uint32_t bytes_left = std::uint32_t(std::min<std::size_t>(bytes.size() - pos - 4, UINT32_MAX));
+    const std::uint32_t attribute_bytes = le32(pos);
+    pos += 4;
+    if (attribute_bytes > bytes_left) {
+      throw FormatError(path, name,
+                        "attribute of " + std::to_string(attribute_bytes) + " bytes, but only " +
+                            std::to_string(bytes_left) + " remain in the header");
+    }
+    if (name == "dataWindow" && type == "box2i" && attribute_bytes == 16) {
+      const auto at = [&](int k) { return static_cast<long long>(static_cast<std::int32_t>(le32(pos + 4 * k))); };
+      size = std::make_pair(at(2) - at(0) + 1, at(3) - at(1) + 1);
+    }
+    if (name == "channels" && type == "chlist") {  // entries: name NUL, 16 bytes; a NUL ends the list
+      for (std::size_t c = pos; c < pos + attribute_bytes && bytes[c] != '\0'; ++channels) {
+        c = bytes.find('\0', c);
+        if (c == std::string::npos || c >= pos + attribute_bytes) break;
+        c += 1 + 16;
+      }
+    }
+    pos += attribute_bytes;
+  }
+  if (!size) throw FormatError(path, "dataWindow", "missing (a box2i attribute of 16 bytes)");
+  const auto [width, height] = *size;
+  CheckImageSize(width, height, path, "dataWindow");
+  if (channels > kMaxExrChannels) {
+    throw FormatError(path, "channels",
+                      std::to_string(channels) + " channels (at most " + std::to_string(kMaxExrChannels) + ")");
+  }
+  const long long pixel_bytes = width * height * channels * static_cast<long long>(sizeof(float));
+  if (pixel_bytes > kMaxExrExpansion * static_cast<long long>(std::min<std::uintmax_t>(file_size, 1ULL << 40))) {
+    throw FormatError(path, "dataWindow",
+                      "image size " + std::to_string(width) + "x" + std::to_string(height) + " with " +
+                          std::to_string(channels) + " channels needs " + std::to_string(pixel_bytes) +
+                          " bytes but the file has " + std::to_string(file_size) + " (at most " +
+                          std::to_string(kMaxExrExpansion) + " times the file)");
+  }
+}
+
 }  // namespace
 
 Image ReadImage(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) throw FormatError(path, "file", "does not exist");
+  CheckPngHeader(path);
   // UNCHANGED keeps 16-bit depth; it also ignores EXIF orientation, which is
   // what the camera intrinsics (made from the stored pixel grid) expect.
   cv::Mat decoded;
@@ -116,6 +253,7 @@ Image ReadImage(const std::string& path) {
     throw FormatError(path, "file", std::string("cannot be decoded: ") + e.what());
   }
   if (decoded.empty()) throw FormatError(path, "file", "cannot be decoded as an image");
+  CheckImageSize(decoded.cols, decoded.rows, path, "size");
   const double scale = UnitScale(decoded.depth(), path);
   cv::Mat unit;
   ToGreyOrRgb(decoded, path).convertTo(unit, CV_32F, scale);
@@ -185,14 +323,33 @@ std::vector<ExrChannel> ReadExr(const std::string& path, int* width, int* height
   if (width == nullptr || height == nullptr) {
     throw std::invalid_argument("ReadExr: null width or height");
   }
+  // OpenEXR's own header check then refuses larger data windows before it
+  // sizes its line offset tables.
+  static std::once_flag exr_caps;
+  std::call_once(exr_caps, [] {
+    Imf::Header::setMaxImageSize(kMaxImageSide, kMaxImageSide);
+    Imf::Header::setMaxTileSize(kMaxImageSide, kMaxImageSide);
+  });
+  const std::uintmax_t file_size = FileSize(path);
+  CheckExrHeader(path, file_size);
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i window = file.header().dataWindow();
-    const int w = window.max.x - window.min.x + 1;
-    const int h = window.max.y - window.min.y + 1;
+    const long long wide = static_cast<long long>(window.max.x) - window.min.x + 1;
+    const long long high = static_cast<long long>(window.max.y) - window.min.y + 1;
+    CheckImageSize(wide, high, path, "dataWindow");
+    const int w = int(wide), h = int(high);
     std::vector<ExrChannel> channels;
     Imf::FrameBuffer frame_buffer;
     const Imf::ChannelList& list = file.header().channels();
+    long long num_channels = 0;
+    for (auto it = list.begin(); it != list.end(); ++it) ++num_channels;
+    // The header walk counted the same list; a disagreement means OpenEXR
+    // parsed something else than was checked.
+    if (num_channels > kMaxExrChannels) {
+      throw FormatError(path, "channels",
+                        std::to_string(num_channels) + " channels (at most " + std::to_string(kMaxExrChannels) + ")");
+    }
     for (auto it = list.begin(); it != list.end(); ++it) {
       if (it.channel().xSampling != 1 || it.channel().ySampling != 1) {
         throw FormatError(path, it.name(), "subsampled channels are not supported");

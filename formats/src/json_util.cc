@@ -1,6 +1,7 @@
 #include "json_util.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <stdexcept>
@@ -21,15 +22,36 @@ std::string Abbreviated(const nlohmann::json& value) {
 
 }  // namespace
 
-nlohmann::json ReadFile(const std::string& path) {
+template <typename Json>
+Json ParseFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FormatError(path, "file", "cannot be opened for reading");
+  std::error_code error;
+  const std::uintmax_t size = std::filesystem::file_size(path, error);
+  if (!error && size > kMaxJsonBytes) {
+    throw FormatError(path, "file",
+                      std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
+                          " bytes)");
+  }
+  // The callback sees every value's depth as it is parsed.
+  const typename Json::parser_callback_t limit_depth = [&](int depth, nlohmann::json::parse_event_t,
+                                                           Json&) {
+    if (depth > kMaxJsonDepth) {
+      throw FormatError(path, "json", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    }
+    return true;
+  };
   try {
-    return nlohmann::json::parse(in);
+    return Json::parse(in, limit_depth);
   } catch (const nlohmann::json::exception& e) {  // syntax, or a number beyond double range
     throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
   }
 }
+
+template nlohmann::json ParseFile<nlohmann::json>(const std::string& path);
+template nlohmann::ordered_json ParseFile<nlohmann::ordered_json>(const std::string& path);
+
+nlohmann::json ReadFile(const std::string& path) { return ParseFile<nlohmann::json>(path); }
 
 void WriteFile(const std::string& path, const nlohmann::json& value) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);

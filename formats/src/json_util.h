@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -15,8 +16,20 @@
 
 namespace ugs::json_util {
 
-// Parses a whole file; FormatError if it cannot be opened or is not JSON.
+// Caps on every JSON file the project reads (CAMERA.json, Q.json, R.json,
+// transforms.json, split files): larger files and deeper nesting are refused
+// before or while parsing, so a hostile file cannot exhaust memory or, through
+// the recursive dump of an error message, the stack.
+inline constexpr std::uintmax_t kMaxJsonBytes = std::uintmax_t{256} << 20;
+inline constexpr int kMaxJsonDepth = 64;
+
+// Parses a whole file; FormatError if it cannot be opened, is beyond the caps
+// or is not JSON.
 nlohmann::json ReadFile(const std::string& path);
+
+// The same for any nlohmann::basic_json (R.json keeps its keys' order).
+template <typename Json>
+Json ParseFile(const std::string& path);
 // Writes with two-space indentation; FormatError if the file cannot be written.
 void WriteFile(const std::string& path, const nlohmann::json& value);
 

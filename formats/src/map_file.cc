@@ -6,10 +6,13 @@
 #include <openvdb/io/File.h>
 #include <openvdb/io/Stream.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <memory>
 #include <mutex>
+#include <string_view>
 
 #include "map_file_grids.h"
 #include "map_file_seal.h"
@@ -106,6 +109,74 @@ void WriteSealedFile(const std::string& path, const std::string& file_path, cons
   Seal(path, file_path);
 }
 
+// An io::Archive that lends its protected header reader.
+class HeaderReader : public vdb::io::Archive {
+ public:
+  using vdb::io::Archive::readHeader;
+};
+
+// The file-level metadata, parsed from the verified bytes exactly as
+// io::File::open and io::Stream parse it (header, then the MetaMap), without
+// reading a grid. Never from the disk again: the bytes the seal proved are the
+// only bytes parsed, so a file replaced after the check cannot slip through.
+// OpenVDB's MetaMap::readMeta sizes each string from a 32-bit length it
+// reads (up to 4 GiB each) and trusts every value's recorded size. So the
+// entries are walked first, every length against the bytes left, and only the
+// value types a map file holds are admitted, each of exactly its size: the
+// walk then consumes exactly what OpenVDB's parse will.
+void CheckMetadataLengths(const std::string& path, std::string_view bytes) {
+  static const std::pair<std::string_view, std::uint32_t> kTypes[] = {
+      {"bool", 1}, {"int32", 4}, {"int64", 8}, {"float", 4}, {"double", 8}, {"string", 0}};
+  std::size_t pos = 0;
+  const auto fail = [&](const std::string& what) {
+    throw FormatError(path, "metadata", what + " at byte " + std::to_string(pos) + " of the metadata");
+  };
+  const auto length = [&](const char* what) {
+    if (bytes.size() - pos < 4) fail(std::string("truncated before the ") + what);
+    std::uint32_t n = 0;
+    for (int i = 3; i >= 0; --i) n = (n << 8) | static_cast<unsigned char>(bytes[pos + i]);
+    pos += 4;
+    if (n > bytes.size() - pos) {
+      fail(std::string(what) + " of " + std::to_string(n) + " bytes, but only " + std::to_string(bytes.size() - pos) +
+           " remain");
+    }
+    return n;
+  };
+  const std::uint32_t count = length("entry count");  // each entry takes at least 12 bytes
+  for (std::uint32_t i = 0; i < count; ++i) {
+    pos += length("key");
+    const std::uint32_t type_bytes = length("type name");
+    const std::string_view type = bytes.substr(pos, type_bytes);
+    pos += type_bytes;
+    const std::uint32_t value_bytes = length("value");
+    const auto known = std::find_if(std::begin(kTypes), std::end(kTypes), [&](const auto& t) { return t.first == type; });
+    if (known == std::end(kTypes)) fail("value type \"" + std::string(type.substr(0, 40)) + "\" is not one a map file holds");
+    if (known->second != 0 && value_bytes != known->second) {
+      fail("a " + std::string(type) + " value of " + std::to_string(value_bytes) + " bytes");
+    }
+    pos += value_bytes;
+  }
+}
+
+vdb::MetaMap::Ptr ReadFileMetadata(const std::string& path, std::string_view bytes) {
+  MemoryStreamBuf buffer(bytes);
+  std::istream in(&buffer);
+  HeaderReader header;
+  header.readHeader(in);
+  const std::streamoff header_bytes = in.tellg();
+  if (header_bytes < 0 || static_cast<std::size_t>(header_bytes) > bytes.size()) {
+    throw FormatError(path, "file", "OpenVDB header runs past the end of the file");
+  }
+  CheckMetadataLengths(path, bytes.substr(static_cast<std::size_t>(header_bytes)));
+  auto stream_metadata = std::make_shared<vdb::io::StreamMetadata>();
+  vdb::io::setStreamMetadataPtr(in, stream_metadata, /*transfer=*/false);
+  vdb::io::setVersion(in, header.libraryVersion(), header.fileVersion());
+  vdb::io::setDataCompression(in, header.compression());
+  auto metadata = std::make_shared<vdb::MetaMap>();
+  metadata->readMeta(in);
+  return metadata;
+}
+
 // The grids of a verified map file, and what its metadata says.
 struct OpenMap {
   UncertaintyMap map;  // model kind, config, MLPs and provenance; arrays not yet read
@@ -127,9 +198,7 @@ OpenMap OpenMapFile(const std::string& path) {
   // file of another version gets the version message even where this build
   // cannot parse its grids.
   Guarded(path, "file", [&] {
-    vdb::io::File file(path);
-    file.open(/*delayLoad=*/false);
-    open.shape = ReadMapMetadata(path, *file.getMetadata(), &open.version, &open.map);
+    open.shape = ReadMapMetadata(path, *ReadFileMetadata(path, bytes), &open.version, &open.map);
   });
   Guarded(path, "file", [&] {
     MemoryStreamBuf buffer(bytes);
@@ -191,7 +260,9 @@ UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field) {
   CheckValues(path, grid_name, map);
   const auto field_grid = FindGrid<vdb::FloatGrid>(path, open, kFieldGrid);
   map.voxel_size = CheckField(path, *field_grid);
-  if (field) *field = UncertaintyField(std::make_shared<const UncertaintyField::Grid>(field_grid));
+  if (field) {
+    *field = UncertaintyField(std::make_shared<const UncertaintyField::Grid>(UncertaintyField::Grid{field_grid}));
+  }
   return std::move(map);
 }
 
@@ -205,7 +276,7 @@ UncertaintyField UncertaintyField::Load(const std::string& path) {
   OpenMap open = OpenMapFile(path);
   const auto grid = FindGrid<vdb::FloatGrid>(path, open, kFieldGrid);
   CheckField(path, *grid);
-  return UncertaintyField(std::make_shared<const Grid>(grid));
+  return UncertaintyField(std::make_shared<const Grid>(Grid{grid}));
 }
 
 UncertaintyField UncertaintyField::Build(const UncertaintyMap& map) {

@@ -351,8 +351,26 @@ vdbp::PointDataGrid::Ptr BuildPointGrid(const UncertaintyMap& map, double voxel_
   return BuildGaussianGrid(map, std::get<GaussianCloud>(map.model), voxel_size);
 }
 
+// The grid's own point count (its leaves' offsets validated) must be the
+// metadata's before anything is sized by the metadata: a crafted file could
+// otherwise claim 2^31 points over a grid of three and have the readers
+// allocate hundreds of GB.
+void CheckPointCount(const std::string& path, const vdbp::PointDataGrid& grid, const GridShape& shape) {
+  std::size_t total = 0;
+  for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
+    leaf->validateOffsets();
+    total += leaf->pointCount();
+  }
+  if (total != shape.num_points) {
+    throw FormatError(path, Quoted("grid", grid.getName()),
+                      "holds " + std::to_string(total) + " points but the metadata says " +
+                          std::to_string(shape.num_points) + ".");
+  }
+}
+
 void ReadPointGrid(const std::string& path, const vdbp::PointDataGrid& grid, const GridShape& shape,
                    UncertaintyMap* map) {
+  CheckPointCount(path, grid, shape);
   if (std::holds_alternative<ScaffoldGsModel>(map->model)) return ReadAnchorGrid(path, grid, shape, map);
   ReadGaussianGrid(path, grid, shape, map);
 }

@@ -121,7 +121,10 @@ class Machine {
     v.kind = kind;
     return &v;
   }
-  void Push(Value* v) { stack_.push_back(v); }
+  void Push(Value* v) {
+    if (stack_.size() >= kMaxStackDepth) Fail("stack deeper than " + std::to_string(kMaxStackDepth) + " entries");
+    stack_.push_back(v);
+  }
   Value* Pop() {
     if (stack_.size() <= (marks_.empty() ? 0 : marks_.back())) Fail("stack underflow (opcode " + Hex(op_) + ")");
     Value* v = stack_.back();
@@ -243,7 +246,10 @@ class Machine {
 
   bool Containers() {
     switch (op_) {
-      case kMark: marks_.push_back(stack_.size()); return true;
+      case kMark:
+        if (marks_.size() >= kMaxMarks) Fail("more than " + std::to_string(kMaxMarks) + " open MARKs");
+        marks_.push_back(stack_.size());
+        return true;
       case kPop:
         if (!marks_.empty() && stack_.size() == marks_.back()) {
           marks_.pop_back();  // POP of a MARK itself
@@ -315,7 +321,11 @@ class Machine {
       default: return false;
     }
   }
-  void Put(std::uint64_t index) { memo_[index] = Top(); }
+  void Put(std::uint64_t index) {
+    if (memo_.size() >= kMaxMemoEntries && !memo_.contains(index))
+      Fail("memo holds more than " + std::to_string(kMaxMemoEntries) + " entries");
+    memo_[index] = Top();
+  }
   void Get(std::uint64_t index) {
     const auto it = memo_.find(index);
     if (it == memo_.end()) Fail("memo key " + std::to_string(index) + " was never stored (opcode " + Hex(op_) + ")");

@@ -6,6 +6,7 @@
 // interprets (torch_archive.h). Internal to ugs_formats_scaffold.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <deque>
 #include <string>
@@ -14,6 +15,14 @@
 #include <vector>
 
 namespace ugs::pickle {
+
+// Caps on the machine (docs/formats.md): the stack (DUP and GET push without
+// consuming input, so the stack is not bounded by one node per byte), the
+// mark stack and the memo. The largest TorchScript data.pkl of the fixtures
+// uses a few hundred of each; data.pkl itself is capped by torch_archive.
+inline constexpr std::size_t kMaxStackDepth = std::size_t{1} << 20;
+inline constexpr std::size_t kMaxMarks = std::size_t{1} << 16;
+inline constexpr std::size_t kMaxMemoEntries = std::size_t{1} << 20;
 
 enum class Kind {
   kNone,

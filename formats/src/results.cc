@@ -30,15 +30,7 @@ std::string Quoted(const std::string& text) { return "\"" + text + "\""; }
 
 // Parsed keeping the order of object keys: stage_ms lists the stages in
 // pipeline order, which a sorted object would lose.
-OrderedJson ReadOrderedFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path, "file", "cannot be opened for reading");
-  try {
-    return OrderedJson::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
-  }
-}
+OrderedJson ReadOrderedFile(const std::string& path) { return json_util::ParseFile<OrderedJson>(path); }
 
 void WriteOrderedFile(const std::string& path, const OrderedJson& document) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);

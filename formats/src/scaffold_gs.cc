@@ -40,6 +40,13 @@ std::string ScaffoldGsConfig::Validate() const {
   if (feat_dim < 1) return "feat_dim must be >= 1 (is " + std::to_string(feat_dim) + ").";
   if (n_offsets < 1) return "n_offsets must be >= 1 (is " + std::to_string(n_offsets) + ").";
   if (appearance_dim < 0) return "appearance_dim must be >= 0 (is " + std::to_string(appearance_dim) + ").";
+  if (feat_dim > kMaxScaffoldFeatDim)
+    return "feat_dim must be <= " + std::to_string(kMaxScaffoldFeatDim) + " (is " + std::to_string(feat_dim) + ").";
+  if (n_offsets > kMaxScaffoldOffsets)
+    return "n_offsets must be <= " + std::to_string(kMaxScaffoldOffsets) + " (is " + std::to_string(n_offsets) + ").";
+  if (appearance_dim > kMaxScaffoldAppearanceDim)
+    return "appearance_dim must be <= " + std::to_string(kMaxScaffoldAppearanceDim) + " (is " +
+           std::to_string(appearance_dim) + ").";
   if (use_feat_bank && feat_dim % 4 != 0)
     return "feat_dim must be a multiple of 4 with use_feat_bank (is " + std::to_string(feat_dim) + ").";
   if (!std::isfinite(voxel_size)) return "voxel_size is not finite.";

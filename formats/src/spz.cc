@@ -38,6 +38,9 @@ constexpr std::uint8_t kFlagHasExtensions = 0x2;
 // about 1032:1; for zstd the reference loader uses 1024:1.
 constexpr std::uint64_t kMaxDeflateRatio = 1032;
 constexpr std::uint64_t kMaxZstdRatio = 1024;
+// And an absolute cap on the decompressed attribute arrays, whatever the
+// file's size: 4 GiB is 60 million SH-3 points, beyond any scene we map.
+constexpr std::uint64_t kMaxPayloadBytes = std::uint64_t{4} << 30;
 
 // Colours are stored as 0.5 + 0.15 * f_dc (load-spz.cc colorScale), not with
 // the SH C0 constant 0.282: the narrower scale leaves room for DC values
@@ -119,6 +122,12 @@ Header ParseCommonHeader(const unsigned char* p, const std::string& file) {
 
 void CheckPointCount(const Header& header, std::size_t file_bytes, std::uint64_t max_ratio,
                      std::uint64_t payload_bytes, const std::string& file) {
+  if (payload_bytes > kMaxPayloadBytes) {
+    throw FormatError(file, "numPoints",
+                      std::to_string(header.num_points) + " points need " + std::to_string(payload_bytes) +
+                          " decompressed bytes, more than the " + std::to_string(kMaxPayloadBytes) +
+                          "-byte cap");
+  }
   if (payload_bytes > static_cast<std::uint64_t>(file_bytes) * max_ratio) {
     throw FormatError(file, "numPoints",
                       std::to_string(header.num_points) + " points need " +

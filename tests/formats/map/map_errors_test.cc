@@ -137,5 +137,29 @@ TEST(MapReadErrorsTest, GarbageWithTheMagicAndJunkAfterTheTrailer) {
   EXPECT_TRUE(BothReadersFail(path, {"the trailer records"}));
 }
 
+// Crafted content under a valid trailer (the CRC proves only that the bytes
+// are those written): metadata lengths are checked against the bytes left
+// before OpenVDB sizes a string from them.
+TEST(MapReadErrorsTest, CraftedMetadataLengthsUnderAValidTrailer) {
+  test::MapTempDir dir;
+  const std::string good = dir.Path("good.vdb");
+  const std::string path = dir.Path("crafted.vdb");
+  WriteMapFile(good, test::RandomMap(20, 0, 3));
+  const std::string content = test::Unsealed(good);
+  const std::string key = "ugs_format_version";
+  const std::size_t at = content.find(std::string("\x12\0\0\0", 4) + key);  // its length, 18, LE
+  ASSERT_NE(at, std::string::npos);
+  std::string crafted = content;
+  crafted.replace(at, 4, std::string("\xf0\xff\xff\xff", 4));  // a 4 GiB key
+  test::WriteBytes(path, test::Sealed(crafted));
+  EXPECT_TRUE(BothReadersFail(path, {"metadata", "key of 4294967280 bytes, but only"}));
+  crafted = content;
+  const std::size_t type = content.find("int32", at);  // the value type of ugs_format_version
+  ASSERT_NE(type, std::string::npos);
+  crafted.replace(type + 5, 4, std::string("\x00\x00\x00\x7f", 4));  // its value: 2 GiB
+  test::WriteBytes(path, test::Sealed(crafted));
+  EXPECT_TRUE(BothReadersFail(path, {"metadata", "value of 2130706432 bytes, but only"}));
+}
+
 }  // namespace
 }  // namespace ugs

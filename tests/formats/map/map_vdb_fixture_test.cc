@@ -181,6 +181,16 @@ TEST_F(MapFixtureTest, MetadataOfTheWrongTypeOrMissing) {
       {"ugs_sh_degree", "outside 0..3"}));
 }
 
+// A crafted count (valid CRC, hostile content) is checked against the grid's
+// own points before any array is sized by it: no 2^31-Gaussian allocation.
+TEST_F(MapFixtureTest, AbsurdPointCountIsCheckedAgainstTheGridBeforeAllocating) {
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+        meta.insertMeta("ugs_num_gaussians", vdb::Int64Metadata(std::numeric_limits<std::int32_t>::max()));
+      },
+      {"grid \"gaussians\"", "holds 300 points but the metadata says 2147483647"}));
+}
+
 TEST_F(MapFixtureTest, MissingGrids) {
   EXPECT_TRUE(ReadFails([](vdb::MetaMap&, vdb::GridPtrVec& grids) { Remove(grids, "uncertainty"); },
                         {"grid \"uncertainty\"", "missing"}));

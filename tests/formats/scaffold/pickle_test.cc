@@ -258,5 +258,20 @@ TEST(PickleTest, EveryCorruptionOfARealDataPklIsAFormatErrorOrAGraph) {
   EXPECT_GT(errors, 1000);
 }
 
+// Hostile pickles: DUP and GET push without consuming input, MARK and PUT
+// grow their own stacks; each is capped (pickle.h) and named when exceeded.
+TEST(PickleTest, StackMarkAndMemoAreCapped) {
+  const std::string dups = "\x80\x02N" + std::string(kMaxStackDepth, '2') + ".";  // 2: DUP
+  EXPECT_TRUE(FailsWith([&] { Load(dups); }, kFile, kField, {"stack deeper than 1048576 entries"}));
+  const std::string marks = "\x80\x02" + std::string(kMaxMarks + 1, '(') + "N.";  // (: MARK
+  EXPECT_TRUE(FailsWith([&] { Load(marks); }, kFile, kField, {"more than 65536 open MARKs"}));
+  std::string puts = "\x80\x02N";
+  for (std::uint32_t i = 0; i <= kMaxMemoEntries; ++i) {  // r: LONG_BINPUT
+    puts += 'r';
+    for (int b = 0; b < 4; ++b) puts.push_back(char((i >> (8 * b)) & 0xff));
+  }
+  EXPECT_TRUE(FailsWith([&] { Load(puts + "."); }, kFile, kField, {"memo holds more than 1048576 entries"}));
+}
+
 }  // namespace
 }  // namespace ugs::pickle

@@ -13,6 +13,13 @@
 
 namespace ugs {
 
+// Caps on a camera's (and so an image's) size, checked by
+// PinholeCamera::Validate and so by every reader that makes a camera
+// (CAMERA.json, Q.json, transforms.json, COLMAP): a size a file claims is
+// refused above them rather than sizing an image or a render buffer.
+inline constexpr int kMaxImageSide = 65536;                     // width and height, pixels
+inline constexpr long long kMaxImagePixels = 1LL << 28;         // width * height (1 GiB of float RGBA)
+
 // OpenCV's (k1, k2, p1, p2, k3) radial-tangential model.
 struct Distortion {
   double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;
@@ -25,8 +32,9 @@ struct PinholeCamera {
   double fx = 0, fy = 0, cx = 0, cy = 0;
   Distortion distortion;
 
-  // Empty when sizes and focal lengths are positive and everything is
-  // finite; otherwise a sentence naming the field and value.
+  // Empty when sizes are positive and within kMaxImageSide and
+  // kMaxImagePixels, focal lengths are positive and everything is finite;
+  // otherwise a sentence naming the field and value.
   std::string Validate() const;
 
   Eigen::Matrix3d K() const;

@@ -2,6 +2,7 @@
 // [0, 1] for colour; OpenCV and OpenEXR stay inside the .cc files.
 #pragma once
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -21,8 +22,23 @@ struct Image {
   float at(int x, int y, int c) const { return data[(std::size_t(y) * width + x) * channels + c]; }
 };
 
+// Caps on what an image file may claim, checked before anything is decoded
+// (docs/formats.md): the size caps of a camera (kMaxImageSide,
+// kMaxImagePixels) for every image; for a PNG, the pixel bytes its IHDR
+// claims at most kMaxPngExpansion times the file's size (deflate cannot expand
+// more, so a larger claim is a decompression bomb or a lie); for an EXR, at
+// most kMaxExrChannels channels and float pixel bytes at most
+// kMaxExrExpansion times the file's size (ZIP compression of a constant
+// picture reaches about 1000), and a single-part header of at most
+// kMaxExrHeaderBytes whose every attribute fits in it (walked before OpenEXR
+// allocates from the attribute sizes).
+inline constexpr long long kMaxPngExpansion = 1040;
+inline constexpr int kMaxExrChannels = 64;
+inline constexpr long long kMaxExrExpansion = 4096;
+inline constexpr std::size_t kMaxExrHeaderBytes = std::size_t{1} << 20;
+
 // PNG/JPEG (8 or 16 bit) -> RGB (3 channels) or grey (1) in [0, 1].
-// Throws FormatError if missing or unreadable.
+// Throws FormatError if missing or unreadable, or beyond the caps above.
 Image ReadImage(const std::string& path);
 // 1 or 3 channels (4: RGBA), clamped to [0, 1], 8-bit PNG.
 void WritePng(const std::string& path, const Image& image);

@@ -35,6 +35,13 @@ struct TwoLayerMlp {
   bool operator==(const TwoLayerMlp&) const = default;
 };
 
+// Caps on a config's widths (Validate): the reference trains F = 32, k = 10,
+// A = 32; the caps keep every product of them (MLP sizes, k * F, 7 * k) far
+// inside int and a hostile cfg_args or map metadata from sizing huge arrays.
+inline constexpr int kMaxScaffoldFeatDim = 4096;
+inline constexpr int kMaxScaffoldOffsets = 1024;
+inline constexpr int kMaxScaffoldAppearanceDim = 4096;
+
 // The model's shape and decoding switches (the reference's cfg_args).
 struct ScaffoldGsConfig {
   int feat_dim = 32;       // F

@@ -1,0 +1,14 @@
+// libFuzzer target: a Scaffold-GS anchor point_cloud.ply of the fixtures'
+// default shape (feat_dim 32, n_offsets 10).
+#include "fuzz_util.h"
+#include "scaffold_parts.h"
+#include "ugs/formats/scaffold_gs.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const std::string path = ugs::fuzz::WriteScratch("point_cloud.ply", ugs::fuzz::AsView(data, size));
+  ugs::fuzz::Run([&] {
+    ugs::ScaffoldGsModel model;
+    ugs::scaffold::ReadAnchorPly(path, &model);
+  });
+  return 0;
+}
