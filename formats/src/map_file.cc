@@ -156,6 +156,15 @@ void CheckMetadataLengths(const std::string& path, std::string_view bytes) {
     }
     pos += value_bytes;
   }
+  // The grid count and the first grid's descriptor follow: its name, type
+  // and instance parent are three more strings OpenVDB sizes from their
+  // lengths (later descriptors lie behind grid data this walk cannot parse).
+  if (bytes.size() - pos < 4) fail("truncated before the grid count");
+  std::uint32_t grids = 0;
+  for (int i = 3; i >= 0; --i) grids = (grids << 8) | static_cast<unsigned char>(bytes[pos + i]);
+  pos += 4;
+  if (static_cast<std::int32_t>(grids) <= 0) return;
+  for (const char* what : {"grid name", "grid type", "grid instance parent"}) pos += length(what);
 }
 
 vdb::MetaMap::Ptr ReadFileMetadata(const std::string& path, std::string_view bytes) {
@@ -166,6 +175,10 @@ vdb::MetaMap::Ptr ReadFileMetadata(const std::string& path, std::string_view byt
   const std::streamoff header_bytes = in.tellg();
   if (header_bytes < 0 || static_cast<std::size_t>(header_bytes) > bytes.size()) {
     throw FormatError(path, "file", "OpenVDB header runs past the end of the file");
+  }
+  if (header.fileVersion() < vdb::OPENVDB_FILE_VERSION_GRID_INSTANCING) {
+    throw FormatError(path, "file", "OpenVDB file format " + std::to_string(header.fileVersion()) +
+                                        " predates every map version (written by OpenVDB 10, format 224)");
   }
   CheckMetadataLengths(path, bytes.substr(static_cast<std::size_t>(header_bytes)));
   auto stream_metadata = std::make_shared<vdb::io::StreamMetadata>();

@@ -129,7 +129,8 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   bake->add_option("--lambda", bake_options.lambda, "Damping: variance = 1 / (information + lambda)");
   bake->add_option("--output", bake_options.output, "Likelihood on: rgb, depth or rgb+depth");
-  bake->add_option("--width", bake_options.width, "Fisher render width (cameras scaled; 0: their own)");
+  bake->add_option("--width", bake_options.width, "Fisher render width (cameras scaled; 0: their own)")
+      ->check(CLI::Range(0, 65536));  // kMaxImageSide (ugs/formats/camera.h)
   bake->add_option("--voxel-size", bake_options.voxel_size, "Uncertainty field voxel size (0: automatic)");
   bake->add_option("--threads", bake_options.num_threads, "Threads (0: all cores)");
   bake->add_option("--export-fisher", bake_options.fisher_csv_path,

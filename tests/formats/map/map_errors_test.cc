@@ -161,5 +161,16 @@ TEST(MapReadErrorsTest, CraftedMetadataLengthsUnderAValidTrailer) {
   EXPECT_TRUE(BothReadersFail(path, {"metadata", "value of 2130706432 bytes, but only"}));
 }
 
+// Found by fuzz_map_file: OpenVDB content (under a valid trailer) whose zip
+// block size reads as 7.2e18 bytes; OpenVDB allocates from it before reading.
+// The allocation fails and the reader names the file rather than crashing.
+TEST(MapReadErrorsTest, FuzzReproducerWithAnAbsurdZipBlockSize) {
+  test::MapTempDir dir;
+  const std::string path = dir.Path("crafted.vdb");
+  test::WriteBytes(path, test::Sealed(test::ReadBytes(std::string(UGS_SOURCE_DIR) +
+                                                      "/tests/fixtures/fuzz/map_zip_size_7e18.vdb")));
+  EXPECT_TRUE(test::FailsWith([&] { ReadMapFile(path); }, path, {}));
+}
+
 }  // namespace
 }  // namespace ugs
