@@ -16,12 +16,25 @@ option(UGS_BUILD_TOOLS "Build the tools/ bench commands" ON)
 # "address,undefined" or "thread". Every target, the libraries from Debian
 # excepted, is instrumented; undefined behaviour stops the program.
 set(UGS_SANITIZE "" CACHE STRING "Sanitizers to build with (-fsanitize=...), empty for none")
+# libFuzzer targets for every reader (tests/fuzz, run by tools/fuzz): builds
+# formats/ with ASan + UBSan + coverage and nothing else.
+option(UGS_FUZZ "Build only formats/ and the libFuzzer targets in tests/fuzz (clang)" OFF)
+if(UGS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "UGS_FUZZ needs clang (libFuzzer): configure with CC=clang CXX=clang++")
+  endif()
+  set(UGS_SANITIZE address,undefined)  # with the flags below (UGS_SANITIZE)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # No FMA contraction anywhere: the SIMD renderer and its scalar reference
 # (in the tests) must round identically.
 # -Wno-maybe-uninitialized: GCC 12 false positives inside its AVX-512 headers
 # when Eigen is built with -march=native.
-add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-maybe-uninitialized -ffp-contract=off)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -ffp-contract=off)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 if(UGS_NATIVE)
   add_compile_options(-march=native)
 endif()
@@ -74,6 +87,10 @@ endif()
 set(UGS_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real data folder")
 
 add_subdirectory(formats)
+if(UGS_FUZZ)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 add_subdirectory(localizer)
 add_subdirectory(mapper)
 # tools/ holds the query tools and the fixture libraries the tests need as
