@@ -271,8 +271,10 @@ UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field) {
   const auto points = FindGrid<vdbp::PointDataGrid>(path, open, grid_name);
   Guarded(path, Quoted("grid", grid_name), [&] { ReadPointGrid(path, *points, open.shape, &map); });
   CheckValues(path, grid_name, map);
+  // The field serves point queries (inspect, tools); the runtime reads the
+  // per-element arrays only, so its voxels are checked where it is asked for.
   const auto field_grid = FindGrid<vdb::FloatGrid>(path, open, kFieldGrid);
-  map.voxel_size = CheckField(path, *field_grid);
+  map.voxel_size = field ? CheckField(path, *field_grid) : CheckFieldTransform(path, *field_grid);
   if (field) {
     *field = UncertaintyField(std::make_shared<const UncertaintyField::Grid>(UncertaintyField::Grid{field_grid}));
   }

@@ -94,13 +94,19 @@ vdb::FloatGrid::Ptr BuildFieldGrid(const FieldSamples& samples, const std::vecto
   return field;
 }
 
-double CheckField(const std::string& path, const vdb::FloatGrid& field) {
+double CheckFieldTransform(const std::string& path, const vdb::FloatGrid& field) {
   const std::string what = Quoted("grid", kFieldGrid);
   const vdb::math::Transform& transform = field.transform();
   const vdb::Vec3d size = transform.voxelSize();
   if (!transform.isLinear() || !transform.hasUniformScale() || !(size[0] > 0) || !std::isfinite(size[0])) {
     throw FormatError(path, what, "needs a linear transform with uniform, positive voxels.");
   }
+  return size[0];
+}
+
+double CheckField(const std::string& path, const vdb::FloatGrid& field) {
+  const std::string what = Quoted("grid", kFieldGrid);
+  const double voxel_size = CheckFieldTransform(path, field);
   if (!std::isfinite(field.background())) throw FormatError(path, what, "background is not a finite number.");
   for (auto it = field.cbeginValueOn(); it; ++it) {
     if (!std::isfinite(*it)) {
@@ -109,7 +115,7 @@ double CheckField(const std::string& path, const vdb::FloatGrid& field) {
       throw FormatError(path, what, out.str());
     }
   }
-  return size[0];
+  return voxel_size;
 }
 
 namespace {

@@ -95,6 +95,9 @@ FieldSamples FieldSamplesOf(const SplatModel& model);
 vdb::FloatGrid::Ptr BuildFieldGrid(const FieldSamples& samples, const std::vector<float>& uncertainty,
                                    double voxel_size);
 // The field's voxel size, after checking what the sampler relies on.
+// The field's voxel size, from its transform (linear, uniform, positive).
+double CheckFieldTransform(const std::string& path, const vdb::FloatGrid& field);
+// CheckFieldTransform, then the background and every active voxel finite.
 double CheckField(const std::string& path, const vdb::FloatGrid& field);
 
 // ---- metadata (map_file_metadata.cc).

@@ -217,7 +217,7 @@ ReferenceImage ReferenceRenderWithMargins(const GaussianCloud& cloud, const Pinh
   for (int y = 0; y < camera.height; ++y) {
     for (int x = 0; x < camera.width; ++x) {
       const std::size_t p = static_cast<std::size_t>(y) * camera.width + x;
-      const PixelResult r = BlendPixel(visible, x, y, extra, &out.extra[p * extra.count]);
+      const PixelResult r = BlendPixel(visible, x, y, extra, out.extra.data() + p * extra.count);
       for (int c = 0; c < 3; ++c)
         out.rgb[3 * p + c] = static_cast<float>(r.colour[c] + r.transmittance * options.background[c]);
       out.alpha[p] = static_cast<float>(1.0 - r.transmittance);

@@ -297,15 +297,22 @@ TEST_F(MapFixtureTest, NonFiniteValuesInTheFile) {
         log_scale.set(0, vdb::Vec3f(0.0f, std::numeric_limits<float>::infinity(), 0.0f));
       },
       {"grid \"gaussians\"", "log_scales", "not a finite number"}));
-  EXPECT_TRUE(ReadFails(
-      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
-        for (const vdb::GridBase::Ptr& grid : grids) {
-          if (auto field = vdb::gridPtrCast<vdb::FloatGrid>(grid)) {
-            field->tree().setValue(field->tree().cbeginValueOn().getCoord(), std::numeric_limits<float>::quiet_NaN());
-          }
-        }
-      },
-      {"grid \"uncertainty\"", "not a finite number"}));
+  // A NaN voxel in the field: refused wherever the field is read (inspect,
+  // UncertaintyField::Load); a plain load, which reads the per-element arrays
+  // only, does not look at the voxels.
+  const std::string nan_field = Rewritten([](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+    for (const vdb::GridBase::Ptr& grid : grids) {
+      if (auto field = vdb::gridPtrCast<vdb::FloatGrid>(grid)) {
+        field->tree().setValue(field->tree().cbeginValueOn().getCoord(), std::numeric_limits<float>::quiet_NaN());
+      }
+    }
+  });
+  UncertaintyField field;
+  EXPECT_TRUE(test::FailsWith([&] { ReadMapFile(nan_field, &field); }, nan_field,
+                              {"grid \"uncertainty\"", "not a finite number"}));
+  EXPECT_TRUE(test::FailsWith([&] { UncertaintyField::Load(nan_field); }, nan_field,
+                              {"grid \"uncertainty\"", "not a finite number"}));
+  EXPECT_EQ(ReadMapFile(nan_field).uncertainty, map_.uncertainty);
 }
 
 TEST_F(MapFixtureTest, UnsealedOpenVdbFileIsRejected) {

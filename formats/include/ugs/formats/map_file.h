@@ -78,7 +78,9 @@ void WriteMapFile(const std::string& path, const UncertaintyMap& map,
 // restoring the Gaussians' (or anchors') original order. Throws FormatError
 // naming path and what is wrong for a file that is not a map, of an unknown
 // format version, truncated, corrupt, or inconsistent. field, if given,
-// receives the file's uncertainty field (no second read).
+// receives the file's uncertainty field (no second read), whose every voxel
+// is then checked; without it only the field's transform is (the runtime
+// uses the per-element arrays, never the field).
 UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field = nullptr);
 
 // True when path starts with the OpenVDB magic number: a cheap sniff to tell a
