@@ -165,6 +165,13 @@ TEST(MapReadErrorsTest, CraftedMetadataLengthsUnderAValidTrailer) {
 // block size reads as 7.2e18 bytes; OpenVDB allocates from it before reading.
 // The allocation fails and the reader names the file rather than crashing.
 TEST(MapReadErrorsTest, FuzzReproducerWithAnAbsurdZipBlockSize) {
+#if defined(__SANITIZE_ADDRESS__)
+  // OpenVDB sizes the buffer (7e18 bytes) before reading it; a release build
+  // gets std::bad_alloc, which the reader reports, but AddressSanitizer's
+  // operator new aborts on a size that large instead of throwing. The
+  // release suite (ctest) runs this test.
+  GTEST_SKIP() << "AddressSanitizer aborts on a 7e18-byte operator new instead of throwing std::bad_alloc";
+#endif
   test::MapTempDir dir;
   const std::string path = dir.Path("crafted.vdb");
   test::WriteBytes(path, test::Sealed(test::ReadBytes(std::string(UGS_SOURCE_DIR) +
