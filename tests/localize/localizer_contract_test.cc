@@ -5,6 +5,7 @@
 // loops run inside the caller's thread limit once routed there.
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
 #include <mutex>
@@ -21,6 +22,18 @@ namespace ugs {
 namespace {
 
 using namespace test;
+
+#if defined(__SANITIZE_THREAD__)
+// ThreadSanitizer cannot see the synchronisation inside Debian's
+// uninstrumented libtbb (a parallel loop's join happens in the library), so
+// it reports every TBB-parallel loop's results as racing with their reader.
+// Under TSan the whole process runs TBB without worker threads: the
+// concurrency under test is then this file's own std::threads on one
+// Localizer, whose every hand-over (pthread mutexes, thread start and join)
+// TSan sees. Leaked on purpose: it must outlive every TBB call.
+[[maybe_unused]] const tbb::global_control* const kNoTbbWorkers =
+    new tbb::global_control(tbb::global_control::max_allowed_parallelism, 1);
+#endif
 
 LocalizeOptions Quick() {
   LocalizeOptions o = NamedLocalizeConfig("default");

@@ -6,6 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "exception_message.h"
 #include "localizer_impl.h"
 #include "refinement.h"
 #include "ugs/formats/map_source.h"
@@ -63,15 +64,15 @@ void CheckOptionsForMap(const LocalizeOptions& options, const SplatModel& model)
                                 std::to_string(scaffold->num_appearance_embeddings) + " appearance embeddings");
 }
 
-std::string Described(const std::exception_ptr& error) {
+// A matcher's failure already names the matcher and the call; anything else
+// stopped the refinement itself.
+std::string FailureReason(const std::exception_ptr& error) {
   try {
     std::rethrow_exception(error);
   } catch (const localize_internal::MatcherFailure& e) {
     return e.what();
-  } catch (const std::exception& e) {
-    return std::string("the refinement stopped: ") + e.what();
   } catch (...) {
-    return "the refinement stopped: an exception not derived from std::exception";
+    return "the refinement stopped: " + localize_internal::ExceptionMessage(std::current_exception());
   }
 }
 
@@ -149,7 +150,7 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
     LocalizeResult failed;
     failed.cam_from_world = usable.front().second;
     failed.prior_index = usable.front().first;
-    failed.reason = Described(error);
+    failed.reason = FailureReason(error);
     failed.stage_times = std::move(result.stage_times);
     result = std::move(failed);
   }

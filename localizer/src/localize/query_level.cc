@@ -1,26 +1,15 @@
 #include "query_level.h"
 
+#include "exception_message.h"
+
 namespace ugs::localize_internal {
-namespace {
-
-std::string Described(const std::exception_ptr& error) {
-  try {
-    std::rethrow_exception(error);
-  } catch (const std::exception& e) {
-    return e.what();
-  } catch (...) {
-    return "an exception not derived from std::exception";
-  }
-}
-
-}  // namespace
 
 std::unique_ptr<MatcherQuery> PrepareMatcherQuery(const Matcher& matcher, const Image& image) {
   try {
     return matcher.Prepare(image);
   } catch (...) {
     throw MatcherFailure("the matcher " + matcher.name() + " threw in Prepare: " +
-                         Described(std::current_exception()));
+                         ExceptionMessage(std::current_exception()));
   }
 }
 
@@ -28,7 +17,8 @@ std::vector<Match2D> MatchRender(const Matcher& matcher, const MatcherQuery& que
   try {
     return matcher.Match(query, render);
   } catch (...) {
-    throw MatcherFailure("the matcher " + matcher.name() + " threw in Match: " + Described(std::current_exception()));
+    throw MatcherFailure("the matcher " + matcher.name() + " threw in Match: " +
+                         ExceptionMessage(std::current_exception()));
   }
 }
 
