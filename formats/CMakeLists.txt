@@ -28,7 +28,7 @@ target_link_libraries(ugs_libzip INTERFACE PkgConfig::LIBZIP)
 
 add_library(ugs_formats_cameras
   src/camera.cc src/camera_json.cc src/camera_set.cc src/colmap_model.cc src/image.cc src/json_util.cc
-  src/pose.cc src/queries.cc src/results.cc src/split.cc src/transforms_json.cc)
+  src/pose.cc src/queries.cc src/results.cc src/retrieval_index.cc src/split.cc src/transforms_json.cc)
 target_include_directories(ugs_formats_cameras PUBLIC include PRIVATE src)
 target_link_libraries(ugs_formats_cameras
   PUBLIC Eigen3::Eigen
@@ -42,11 +42,12 @@ target_include_directories(ugs_formats_cameras SYSTEM PRIVATE ${OpenCV_INCLUDE_D
 find_package(OpenVDB REQUIRED)
 unset(BUILD_SHARED_LIBS)
 add_library(ugs_formats_map STATIC
-  src/map_file.cc src/map_file_field.cc src/map_file_metadata.cc src/map_file_points.cc src/map_file_seal.cc
+  src/map_file.cc src/map_file_field.cc src/map_file_metadata.cc src/map_file_points.cc src/map_file_retrieval.cc
+  src/map_file_seal.cc
   src/map_file_voxels.cc src/map_source.cc)
 target_include_directories(ugs_formats_map PUBLIC include PRIVATE src)
 target_link_libraries(ugs_formats_map
-  PUBLIC ugs_formats_splats Eigen3::Eigen
+  PUBLIC ugs_formats_splats ugs_formats_cameras Eigen3::Eigen
   PRIVATE ugs_formats_scaffold OpenVDB::openvdb ZLIB::ZLIB nlohmann_json::nlohmann_json)
 
 # OpenVDB for the map tests, which build malformed files with it: imported

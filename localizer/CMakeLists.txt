@@ -2,7 +2,7 @@
 # include/ugs/ (render/ and commands/ are self-contained folders):
 #   ugs_render    render/    forward-only rasterizer (also used by the mapper)
 #   ugs_commands  commands/  the shared `render` subcommand
-#   ugs_pnp, ugs_match, ugs_eval, ugs_localizer, and the program ugs-loc.
+#   ugs_pnp, ugs_match, ugs_retrieval, ugs_eval, ugs_localizer, and the program ugs-loc.
 # The runtime links no gradient code (mapper/gradients): docs/architecture.md.
 add_subdirectory(render)
 add_subdirectory(commands)
@@ -27,6 +27,11 @@ ugs_localizer_module(ugs_match
   SOURCES src/match/detect.cc src/match/feature_options.cc src/match/grey_image.cc src/match/match_features.cc
           src/match/matchers.cc src/match/nearest_neighbours.cc
   LINK PUBLIC ugs_formats_cameras PRIVATE ${OpenCV_LIBS} TBB::tbb)
+# ugs_retrieval: global descriptors (VLAD of RootSIFT) of a map's views, and
+# the search for a query's nearest views.
+ugs_localizer_module(ugs_retrieval
+  SOURCES src/retrieval/retrieval.cc src/retrieval/vlad.cc
+  LINK PUBLIC ugs_match ugs_formats_cameras PRIVATE ${OpenCV_LIBS} TBB::tbb)
 # ugs_eval: pose errors, recalls, the eval report (`ugs-loc eval`). Building
 # query sets (prior drawing, the GS-CPR conversion, scene scales) is the
 # tools' job: tools/query_sets.

@@ -13,6 +13,7 @@ add_library(ugs_mapper
   src/import.cc
   src/inspect.cc
   src/procedural_texture.cc
+  src/retrieval_bake.cc
   src/scaffold_distill.cc
   src/scaffold_distill_anchors.cc
   src/scaffold_distill_command.cc
@@ -22,7 +23,7 @@ add_library(ugs_mapper
   src/synth_trajectory.cc
   src/synth_writer.cc)
 target_include_directories(ugs_mapper PUBLIC include PRIVATE src)
-target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_gradients PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
+target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_retrieval ugs_gradients PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
 # The distiller drives the decoder with its intermediates (scaffold_decode.h),
 # and its offsets must round as the decoder's means do (no FMA contraction).
 target_link_libraries(ugs_mapper PRIVATE ugs_render_internal)

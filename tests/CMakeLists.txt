@@ -36,7 +36,7 @@ ugs_test_executable(formats_cameras_tests
 ugs_test_executable(formats_map_tests
   SOURCES formats/map/map_errors_test.cc formats/map/map_field_test.cc formats/map/map_round_trip_test.cc
           formats/map/map_scaffold_test.cc formats/map/map_test_util.cc formats/map/map_vdb_fixture_test.cc
-  LINK ugs_formats_map ugs_openvdb)
+  LINK ugs_formats_map ugs_openvdb nlohmann_json::nlohmann_json)
 ugs_test_executable(formats_scaffold_tests
   SOURCES formats/scaffold/cfg_args_test.cc formats/scaffold/pickle_test.cc
           formats/scaffold/scaffold_checkpoint_test.cc formats/scaffold/scaffold_errors_test.cc
@@ -63,8 +63,8 @@ ugs_test_executable(pnp_tests
   LINK ugs_pnp ugs_pnp_fixtures ${OpenCV_LIBS} TBB::tbb)
 ugs_test_executable(match_tests
   SOURCES match/features_test.cc match/image_matching_test.cc match/match_features_test.cc
-          match/match_test_util.cc match/matcher_test.cc
-  LINK ugs_match ${OpenCV_LIBS} TBB::tbb)
+          match/match_test_util.cc match/matcher_test.cc retrieval/retrieval_test.cc retrieval/vlad_test.cc
+  LINK ugs_match ugs_retrieval ${OpenCV_LIBS} TBB::tbb)
 ugs_test_executable(eval_tests
   SOURCES eval/gscpr_convert_test.cc eval/pose_eval_test.cc eval/prior_errors_test.cc eval/query_builder_test.cc
           eval/make_queries_cli_test.cc eval/scene_scale_test.cc eval/synthetic_priors_test.cc

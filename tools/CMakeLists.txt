@@ -60,6 +60,7 @@ ugs_tool(ugs-bench-scaffold-fisher bench_scaffold_fisher.cc ugs_gradients ugs_ma
 ugs_tool(ugs-bench-scaffold bench_scaffold.cc ugs_render ugs_mapper ugs_formats ugs_bench_scaffold_models)
 ugs_tool(ugs-bench-map-file bench_map_file.cc ugs_formats_map ugs_formats_scaffold)
 ugs_tool(ugs-bench-pnp bench_pnp.cc ugs_pnp ugs_pnp_fixtures ${OpenCV_LIBS})
+ugs_tool(ugs-bench-retrieval bench_retrieval.cc ugs_retrieval ugs_mapper ugs_render ugs_formats ${OpenCV_LIBS})
 ugs_tool(ugs-bench-localize bench_localize.cc ugs_localizer ugs_mapper ugs_bench_scene_training ugs_eval ugs_query_sets)
 ugs_tool(ugs-bench-match bench_match.cc ugs_match ugs_mapper ugs_render)
 ugs_tool(ugs-uncertainty-evidence uncertainty_evidence.cc ugs_uncertainty_evidence ugs_mapper ugs_render ugs_formats

@@ -57,6 +57,9 @@ void ValidateMap(const std::string& label, const UncertaintyMap& map) {
   }
   if (std::string e = NonFinite("uncertainty", map.uncertainty); !e.empty()) throw FormatError(label, "uncertainty", e);
   if (std::string e = NonFinite("information", map.information); !e.empty()) throw FormatError(label, "information", e);
+  if (!map.retrieval.empty()) {
+    if (std::string e = map.retrieval.Validate(); !e.empty()) throw FormatError(label, "retrieval", e);
+  }
   if (!std::isfinite(map.voxel_size) || map.voxel_size < 0) {
     throw FormatError(label, "voxel_size", std::to_string(map.voxel_size) + " is not a size (0 chooses one).");
   }
@@ -99,8 +102,9 @@ vdb::Index32 CompressionFlags(MapCompression compression) {
 void WriteSealedFile(const std::string& path, const std::string& file_path, const UncertaintyMap& map,
                      const Layout& layout, const MapWriteOptions& options) {
   Guarded(path, "file", [&] {
-    const vdb::GridCPtrVec grids = {BuildPointGrid(map, layout.voxel_sizes.points),
-                                    BuildFieldGrid(layout.samples, map.uncertainty, layout.voxel_sizes.field)};
+    vdb::GridCPtrVec grids = {BuildPointGrid(map, layout.voxel_sizes.points),
+                              BuildFieldGrid(layout.samples, map.uncertainty, layout.voxel_sizes.field)};
+    if (!map.retrieval.empty()) grids.push_back(BuildRetrievalGrid(map.retrieval));
     vdb::io::File file(file_path);
     file.setCompression(CompressionFlags(options.compression));
     file.write(grids, MapMetadata(map));
@@ -221,18 +225,37 @@ OpenMap OpenMapFile(const std::string& path) {
   return open;
 }
 
-// Grid `name` of the file, which must exist and be a GridT.
+// Grid `name` of the file, which must be a GridT; nullptr when absent.
 template <typename GridT>
-typename GridT::Ptr FindGrid(const std::string& path, const OpenMap& open, const std::string& name) {
-  const std::string what = Quoted("grid", name);
+typename GridT::Ptr FindOptionalGrid(const std::string& path, const OpenMap& open, const std::string& name) {
   for (const vdb::GridBase::Ptr& grid : *open.grids) {
     if (!grid || grid->getName() != name) continue;
     if (!grid->isType<GridT>()) {
-      throw FormatError(path, what, "has type " + grid->type() + ", expected " + GridT::gridType() + ".");
+      throw FormatError(path, Quoted("grid", name),
+                        "has type " + grid->type() + ", expected " + GridT::gridType() + ".");
     }
     return vdb::gridPtrCast<GridT>(grid);
   }
-  throw FormatError(path, what, "missing.");
+  return nullptr;
+}
+
+// Grid `name` of the file, which must exist and be a GridT.
+template <typename GridT>
+typename GridT::Ptr FindGrid(const std::string& path, const OpenMap& open, const std::string& name) {
+  if (auto grid = FindOptionalGrid<GridT>(path, open, name)) return grid;
+  throw FormatError(path, Quoted("grid", name), "missing.");
+}
+
+// The retrieval index, where the metadata has one; a grid of views without
+// it is an inconsistent file.
+RetrievalIndex ReadRetrieval(const std::string& path, const OpenMap& open) {
+  const auto grid = FindOptionalGrid<vdbp::PointDataGrid>(path, open, kRetrievalGrid);
+  if (open.shape.retrieval.empty()) {
+    if (grid) throw FormatError(path, Quoted("grid", kRetrievalGrid), "present, but the metadata has no \"ugs_retrieval\".");
+    return {};
+  }
+  return Guarded(path, Quoted("grid", kRetrievalGrid),
+                 [&] { return ReadRetrievalIndex(path, open.shape.retrieval, grid.get()); });
 }
 
 void CheckValues(const std::string& path, const char* grid_name, const UncertaintyMap& map) {
@@ -275,6 +298,7 @@ UncertaintyMap ReadMapFile(const std::string& path, UncertaintyField* field) {
   // per-element arrays only, so its voxels are checked where it is asked for.
   const auto field_grid = FindGrid<vdb::FloatGrid>(path, open, kFieldGrid);
   map.voxel_size = field ? CheckField(path, *field_grid) : CheckFieldTransform(path, *field_grid);
+  map.retrieval = ReadRetrieval(path, open);
   if (field) {
     *field = UncertaintyField(std::make_shared<const UncertaintyField::Grid>(UncertaintyField::Grid{field_grid}));
   }

@@ -71,6 +71,7 @@ struct GridShape {
   int sh_degree = 0;           // explicit maps
   ScaffoldGsConfig scaffold;   // Scaffold-GS maps
   bool has_uncertainty = true;
+  std::string retrieval;  // the retrieval index's metadata text; empty: none
 };
 
 // ---- point grids (map_file_points.cc): "gaussians" or "anchors", by model.
@@ -79,6 +80,9 @@ vdbp::PointDataGrid::Ptr BuildPointGrid(const UncertaintyMap& map, double voxel_
 // the metadata), map->uncertainty and map->information from the grid.
 void ReadPointGrid(const std::string& path, const vdbp::PointDataGrid& grid, const GridShape& shape,
                    UncertaintyMap* map);
+// The grid's point count (its leaves' offsets validated) against
+// shape.num_points, before anything is sized by the metadata.
+void CheckPointCount(const std::string& path, const vdbp::PointDataGrid& grid, const GridShape& shape);
 // The name of the point grid of a model kind.
 const char* PointGridName(SplatModelKind kind);
 
@@ -99,6 +103,18 @@ vdb::FloatGrid::Ptr BuildFieldGrid(const FieldSamples& samples, const std::vecto
 double CheckFieldTransform(const std::string& path, const vdb::FloatGrid& field);
 // CheckFieldTransform, then the background and every active voxel finite.
 double CheckField(const std::string& path, const vdb::FloatGrid& field);
+
+// ---- the retrieval index (map_file_retrieval.cc): grid "retrieval_views",
+// one point per view at its camera centre, and the metadata key
+// "ugs_retrieval" (recipe, vocabulary, view names).
+inline constexpr char kRetrievalGrid[] = "retrieval_views";
+inline constexpr char kRetrievalKey[] = "ugs_retrieval";
+vdbp::PointDataGrid::Ptr BuildRetrievalGrid(const RetrievalIndex& index);
+std::string RetrievalMetadata(const RetrievalIndex& index);
+// The index from its metadata text and grid (nullptr: missing, an error);
+// every failure a FormatError naming the key, the grid or the attribute.
+RetrievalIndex ReadRetrievalIndex(const std::string& path, const std::string& metadata,
+                                  const vdbp::PointDataGrid* grid);
 
 // ---- metadata (map_file_metadata.cc).
 vdb::MetaMap MapMetadata(const UncertaintyMap& map);

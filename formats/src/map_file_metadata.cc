@@ -199,6 +199,7 @@ vdb::MetaMap MapMetadata(const UncertaintyMap& map) {
   for (const StringField& field : kStringFields) {
     meta.insertMeta(field.key, vdb::StringMetadata(map.provenance.*field.member));
   }
+  if (!map.retrieval.empty()) meta.insertMeta(kRetrievalKey, vdb::StringMetadata(RetrievalMetadata(map.retrieval)));
   return meta;
 }
 
@@ -252,6 +253,8 @@ GridShape ReadMapMetadata(const std::string& path, const vdb::MetaMap& meta, int
   for (const StringField& field : kStringFields) {
     map->provenance.*field.member = RequireMeta<std::string>(path, meta, field.key);
   }
+  // Optional in version 2 (a reader that predates it ignores it).
+  if (meta[kRetrievalKey]) shape.retrieval = RequireMeta<std::string>(path, meta, kRetrievalKey);
   return shape;
 }
 

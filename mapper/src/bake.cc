@@ -99,6 +99,7 @@ std::string BakeOptions::Validate() const {
   if (width < 0 || width > 16384) return "--width must be in [0, 16384] (0: the cameras' own), got " + std::to_string(width);
   if (num_threads < 0) return "--threads must be >= 0, got " + std::to_string(num_threads);
   if (!(voxel_size >= 0.0)) return "--voxel-size must be >= 0, got " + std::to_string(voxel_size);
+  if (std::string e = retrieval.Validate(); !e.empty()) return e;
   return "";
 }
 
@@ -260,6 +261,21 @@ BakeReport Bake(const BakeOptions& options, const std::function<void(int, int)>&
   report.uncertainty_p50 = Percentile(values, 50);
   report.uncertainty_p95 = Percentile(values, 95);
 
+  const auto index_start = std::chrono::steady_clock::now();
+  try {
+    map.retrieval = BuildMapRetrievalIndex(map.model, cameras.images, options.retrieval);
+  } catch (const std::invalid_argument& e) {
+    // Asked for by default (auto), an index the views cannot give (too few
+    // features for the vocabulary) is reported, not a failed bake; asked
+    // for by name, it is an error.
+    if (options.retrieval.source != "auto") throw;
+    report.retrieval_skipped = e.what();
+  }
+  report.retrieval_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - index_start).count();
+  report.retrieval_source = map.retrieval.empty() ? "none" : map.retrieval.source;
+  report.retrieval_views = map.retrieval.views.size();
+  report.retrieval_bytes = map.retrieval.stored_bytes();
+
   map.voxel_size = options.voxel_size;
   MapProvenance& provenance = map.provenance;
   provenance.num_views = report.num_views;
@@ -300,6 +316,15 @@ std::string DescribeBakeReport(const BakeOptions& options, const BakeReport& rep
                 report.num_unconstrained, scaffold ? "neural Gaussians" : "Gaussians", options.output_path.c_str(),
                 report.file_bytes / 1e6, report.write_seconds);
   std::string out = text;
+  if (report.retrieval_source == "none") {
+    out += "; no retrieval index" + (report.retrieval_skipped.empty() ? "" : " (" + report.retrieval_skipped + ")");
+  } else {
+    char index[256];
+    std::snprintf(index, sizeof(index), "; retrieval index of %zu views (%s, %.0f KB) in %.1f s",
+                  report.retrieval_views, report.retrieval_source.c_str(), report.retrieval_bytes / 1024.0,
+                  report.retrieval_seconds);
+    out += index;
+  }
   for (const std::string& csv : report.fisher_csv_paths) out += "; Fisher diagonal -> " + csv;
   return out;
 }

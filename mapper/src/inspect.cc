@@ -202,6 +202,15 @@ void AddMapFileKeys(const UncertaintyMap& map, const UncertaintyField& field, Js
                            {"created_by", p.created_by},
                            {"created_at", p.created_at},
                            {"kept_fraction", p.kept_fraction >= 0 ? Json(p.kept_fraction) : Json(nullptr)}};
+  const RetrievalIndex& r = map.retrieval;
+  out["retrieval"] = r.empty() ? Json(nullptr)
+                               : Json{{"recipe", r.recipe},
+                                      {"source", r.source},
+                                      {"views", r.views.size()},
+                                      {"num_words", r.num_words},
+                                      {"feature_dim", r.feature_dim},
+                                      {"working_width", r.working_width},
+                                      {"bytes", r.stored_bytes()}};
 }
 
 }  // namespace

@@ -132,6 +132,11 @@ int main(int argc, char** argv) {
   bake->add_option("--width", bake_options.width, "Fisher render width (cameras scaled; 0: their own)");
   bake->add_option("--voxel-size", bake_options.voxel_size, "Uncertainty field voxel size (0: automatic)");
   bake->add_option("--threads", bake_options.num_threads, "Threads (0: all cores)");
+  bake->add_option("--retrieval", bake_options.retrieval.source,
+                   "Retrieval index of the views: auto (photos when on disk, else renders), photos, renders, none");
+  bake->add_option("--retrieval-words", bake_options.retrieval.vlad.num_words, "Retrieval vocabulary size (VLAD words)");
+  bake->add_option("--retrieval-width", bake_options.retrieval.vlad.working_width,
+                   "Width images are resized to for the retrieval features");
   bake->add_option("--export-fisher", bake_options.fisher_csv_path,
                    "Also write the Fisher diagonal as CSV (one row per Gaussian; Scaffold-GS: F_offsets.csv and "
                    "F_features.csv)");
@@ -160,6 +165,9 @@ int main(int argc, char** argv) {
       ->required();
   train->add_option("--out", train_options.output_path, "Map file to write (.vdb)")->required();
   train->add_option("--model", train_options.model, "scaffold (default) or 3dgs (the INRIA recipe)");
+  train->add_option("--retrieval", train_options.retrieval.source,
+                    "Retrieval index: auto or photos (the training photos), renders (of the trained map), none");
+  train->add_option("--retrieval-words", train_options.retrieval.vlad.num_words, "Retrieval vocabulary size");
   train->add_option("--iterations", train_options.train.iterations,
                     "Iterations (one photo each); the schedule is the reference's, scaled to this length");
   train->add_option("--time-budget", train_options.train.time_budget_seconds,

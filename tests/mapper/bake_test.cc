@@ -263,5 +263,55 @@ TEST_F(BakeTest, SplitBakesItsTrainingViewsOnly) {
   }
 }
 
+// The retrieval index: renders of the map at the training poses where the
+// camera set has no photos on disk (this one has none), one view per
+// training view with its pose, and the views' own photos when asked for by
+// name, an error when they are missing.
+TEST_F(BakeTest, TheRetrievalIndexIsOfRendersWhereThereAreNoPhotos) {
+  BakeOptions options = Options();
+  options.retrieval.vlad.num_words = 4;
+  options.retrieval.vlad.working_width = 160;
+  const BakeReport report = Bake(options);
+  ASSERT_EQ(report.retrieval_source, "renders") << report.retrieval_skipped;
+  const RetrievalIndex index = ReadMapFile(options.output_path).retrieval;
+  ASSERT_EQ(index.views.size(), 12u);
+  EXPECT_EQ(index.source, "renders");
+  EXPECT_EQ(index.num_words, 4);
+  const CameraSet cameras = ReadTransformsJson(cameras_path_);  // the poses as the bake read them
+  for (std::size_t v = 0; v < index.views.size(); ++v) {
+    EXPECT_EQ(index.views[v].name, cameras.images[v].name);
+    EXPECT_EQ(index.views[v].cam_from_world.translation, cameras.images[v].cam_from_world.translation);
+    EXPECT_EQ(index.views[v].camera.width, 160);
+  }
+  EXPECT_EQ(report.retrieval_bytes, index.stored_bytes());
+  EXPECT_NE(DescribeBakeReport(options, report).find("retrieval index of 12 views (renders"), std::string::npos);
+
+  options.retrieval.source = "photos";
+  try {
+    Bake(options);
+    FAIL() << "baked with photos that do not exist";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find(scene_.training_views.images[0].image_path), std::string::npos) << e.what();
+  }
+  options.retrieval.source = "none";
+  EXPECT_EQ(Bake(options).retrieval_source, "none");
+  EXPECT_TRUE(ReadMapFile(options.output_path).retrieval.empty());
+  options.retrieval.source = "video";
+  EXPECT_NE(options.Validate().find("retrieval source \"video\""), std::string::npos);
+}
+
+TEST_F(BakeTest, AnIndexTheViewsCannotGiveIsReportedNotFatalByDefault) {
+  BakeOptions options = Options();
+  // 16 x 12 renders: below the 16-pixel side features need, so none at all.
+  options.retrieval.vlad.working_width = 16;
+  options.retrieval.vlad.num_words = 8;
+  const BakeReport report = Bake(options);
+  EXPECT_EQ(report.retrieval_source, "none");
+  EXPECT_NE(report.retrieval_skipped.find("gave 0 features, fewer than num_words 8"), std::string::npos) << report.retrieval_skipped;
+  EXPECT_TRUE(ReadMapFile(options.output_path).retrieval.empty());
+  options.retrieval.source = "renders";
+  EXPECT_THROW(Bake(options), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ugs

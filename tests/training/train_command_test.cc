@@ -90,7 +90,13 @@ TEST_F(TrainCommandTest, TrainsWritesTheMapAndTheReport) {
   const UncertaintyMap map = ReadMapFile(Path("map.vdb"));
   ASSERT_TRUE(std::holds_alternative<ScaffoldGsModel>(map.model));
   EXPECT_EQ(map.provenance.num_views, 16);
+  // The retrieval index of the 16 training photos, as the trainer loaded them.
+  ASSERT_EQ(map.retrieval.views.size(), 16u);
+  EXPECT_EQ(map.retrieval.source, "photos");
+  EXPECT_EQ(map.retrieval.views[0].camera.width, 160);
+  EXPECT_NE(run.out.find("retrieval index: 16 views (photos)"), std::string::npos) << run.out;
   const nlohmann::json report = nlohmann::json::parse(ReadText(Path("report.json")));
+  EXPECT_EQ(report["retrieval"]["source"], "photos");
   EXPECT_EQ(report["num_train"], 16);
   EXPECT_EQ(report["num_test"], 4);
   EXPECT_EQ(report["training"]["iterations"], 150);
@@ -113,6 +119,10 @@ TEST_F(TrainCommandTest, TrainsA3dgsMap) {
   EXPECT_EQ(report["model"], "3dgs");
   EXPECT_LT(report["training"]["last_loss"].get<double>(), report["training"]["first_loss"].get<double>());
   EXPECT_NE(run.out.find("Gaussians"), std::string::npos) << run.out;
+
+  // --retrieval none writes a map without an index.
+  ASSERT_EQ(Train("--model 3dgs --iterations 20 --retrieval none --out '" + Path("bare.vdb") + "'").exit_code, 0);
+  EXPECT_TRUE(ReadMapFile(Path("bare.vdb")).retrieval.empty());
 }
 
 TEST_F(TrainCommandTest, SameSeedWritesTheSameModel) {

@@ -19,6 +19,7 @@
 #include "ugs/formats/map_file.h"
 #include "ugs/mapper/counter_random.h"
 #include "ugs/mapper/import.h"
+#include "ugs/retrieval/retrieval.h"
 #include "ugs/training/gaussian_trainer.h"
 #include "ugs/training/train_state.h"
 
@@ -127,6 +128,33 @@ nlohmann::json MetricsJson(const ViewMetrics& m) {
 
 }  // namespace
 
+namespace {
+
+// The training photos as loaded (undistorted, downscaled: the map's own
+// view of them) or, asked for, renders of the trained map at their poses.
+// Asked for by default (auto), an index the photos cannot give (too few
+// features) is reported in *skipped, not a failed training.
+RetrievalIndex TrainingRetrievalIndex(const SplatModel& model, const std::vector<TrainingPhoto>& photos,
+                                      const RetrievalBakeOptions& options, std::string* skipped) {
+  if (options.source == "none") return {};
+  try {
+    if (options.source == "renders") {
+      std::vector<PosedImage> views;
+      for (const TrainingPhoto& p : photos) views.push_back({p.name, "", p.camera, p.cam_from_world});
+      return BuildMapRetrievalIndex(model, views, options);
+    }
+    std::vector<IndexedView> views;
+    for (const TrainingPhoto& p : photos) views.push_back({p.name, p.camera, p.cam_from_world});
+    return BuildRetrievalIndex(views, [&](std::size_t i) { return photos[i].rgb; }, "photos", options.vlad);
+  } catch (const std::invalid_argument& e) {
+    if (options.source != "auto") throw;
+    *skipped = e.what();
+    return {};
+  }
+}
+
+}  // namespace
+
 std::string TrainCommandOptions::Validate() const {
   if (images_dir.empty()) return "--images is required";
   if (cameras_path.empty()) return "--cameras is required";
@@ -148,6 +176,7 @@ std::string TrainCommandOptions::Validate() const {
   if (std::string e = train.Validate(); !e.empty()) return e;
   if (std::string e = gaussians.Validate(); !e.empty()) return e;
   if (std::string e = triangulation.Validate(); !e.empty()) return e;
+  if (std::string e = retrieval.Validate(); !e.empty()) return e;
   return "";
 }
 
@@ -275,6 +304,10 @@ TrainCommandReport RunTrainCommand(const TrainCommandOptions& o, std::ostream& l
   map.provenance.source_format = "ugs-map train (" + o.model + ")";
   map.provenance.cameras = o.cameras_path;
   map.provenance.num_views = static_cast<int>(train.size());
+  const auto index_start = Clock::now();
+  map.retrieval = TrainingRetrievalIndex(map.model, train, o.retrieval, &report.retrieval_skipped);
+  report.retrieval_source = map.retrieval.empty() ? "none" : map.retrieval.source;
+  report.retrieval_seconds = SecondsSince(index_start);
   StampAndWriteMapFile(o.output_path, "ugs-map train", &map);
   report.write_seconds = SecondsSince(write_start);
   report.total_seconds = SecondsSince(start);
@@ -335,7 +368,10 @@ nlohmann::json TrainReportJson(const TrainCommandOptions& o, const TrainCommandR
                   {"train_render", t.render_seconds}, {"train_loss", t.loss_seconds},
                   {"train_backward", t.backward_seconds}, {"train_rasterizer_backward", t.rasterizer_backward_seconds}, {"train_adam", t.adam_seconds},
                   {"train_adjust", t.adjust_seconds}, {"evaluate", r.evaluate_seconds},
-                  {"write", r.write_seconds},       {"total", r.total_seconds}};
+                  {"write", r.write_seconds},       {"retrieval", r.retrieval_seconds},
+                  {"total", r.total_seconds}};
+  j["retrieval"] = {{"source", r.retrieval_source},
+                    {"skipped", r.retrieval_skipped.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.retrieval_skipped)}};
   return j;
 }
 
@@ -368,6 +404,13 @@ std::string DescribeTrainReport(const TrainCommandReport& r) {
                 t.decode_seconds, t.render_seconds, t.loss_seconds, t.backward_seconds, t.rasterizer_backward_seconds, t.adam_seconds,
                 t.adjust_seconds, r.evaluate_seconds, r.write_seconds, r.total_seconds);
   out += line;
+  if (r.retrieval_source == "none") {
+    out += "retrieval index: none" + (r.retrieval_skipped.empty() ? "" : " (" + r.retrieval_skipped + ")") + "\n";
+  } else {
+    std::snprintf(line, sizeof line, "retrieval index: %zu views (%s) in %.1f s\n", r.num_train,
+                  r.retrieval_source.c_str(), r.retrieval_seconds);
+    out += line;
+  }
   return out;
 }
 

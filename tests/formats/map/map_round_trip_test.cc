@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <string>
 
@@ -148,6 +149,59 @@ TEST(MapFileTest, IsMapFileSniffsTheOpenVdbMagic) {
   EXPECT_TRUE(IsMapFile(map_path));
   EXPECT_FALSE(IsMapFile(ply_path));
   EXPECT_FALSE(IsMapFile(dir.Path("missing.vdb")));
+}
+
+}  // namespace
+}  // namespace ugs
+
+namespace ugs {
+namespace {
+
+// The retrieval index: every value back exactly (poses and intrinsics are
+// doubles, the vocabulary floats) but the descriptors (half floats), names
+// in order; a map without one reads back without one.
+TEST(MapRetrievalTest, TheIndexReadsBackExactly) {
+  test::MapTempDir dir;
+  UncertaintyMap map = test::RandomMap(50, 0, 5);
+  map.retrieval = test::RandomRetrievalIndex(7, 9);
+  ASSERT_EQ(map.retrieval.Validate(), "");
+  WriteMapFile(dir.Path("with.vdb"), map);
+  const RetrievalIndex read = ReadMapFile(dir.Path("with.vdb")).retrieval;
+  const RetrievalIndex& want = map.retrieval;
+  EXPECT_EQ(read.recipe, want.recipe);
+  EXPECT_EQ(read.source, want.source);
+  EXPECT_EQ(read.working_width, want.working_width);
+  EXPECT_EQ(read.num_words, want.num_words);
+  EXPECT_EQ(read.feature_dim, want.feature_dim);
+  EXPECT_EQ(read.vocabulary, want.vocabulary);
+  // Descriptors are stored as half floats and made unit again on reading.
+  ASSERT_EQ(read.descriptors.size(), want.descriptors.size());
+  for (std::size_t i = 0; i < want.descriptors.size(); ++i) {
+    EXPECT_NEAR(read.descriptors[i], want.descriptors[i], 1e-3) << i;
+  }
+  ASSERT_EQ(read.views.size(), want.views.size());
+  for (std::size_t v = 0; v < want.views.size(); ++v) {
+    EXPECT_EQ(read.views[v].name, want.views[v].name);
+    EXPECT_EQ(read.views[v].camera.width, want.views[v].camera.width);
+    EXPECT_EQ(read.views[v].camera.height, want.views[v].camera.height);
+    EXPECT_EQ(read.views[v].camera.fx, want.views[v].camera.fx);
+    EXPECT_EQ(read.views[v].camera.cy, want.views[v].camera.cy);
+    EXPECT_EQ(read.views[v].cam_from_world.translation, want.views[v].cam_from_world.translation);
+    EXPECT_EQ(read.views[v].cam_from_world.rotation.coeffs(), want.views[v].cam_from_world.rotation.coeffs());
+  }
+  map.retrieval = {};
+  WriteMapFile(dir.Path("without.vdb"), map);
+  EXPECT_TRUE(ReadMapFile(dir.Path("without.vdb")).retrieval.empty());
+}
+
+TEST(MapRetrievalTest, AnInconsistentIndexIsRefusedOnWrite) {
+  test::MapTempDir dir;
+  UncertaintyMap map = test::RandomMap(20, 0, 5);
+  map.retrieval = test::RandomRetrievalIndex(3, 9);
+  map.retrieval.descriptors.pop_back();
+  const std::string path = dir.Path("bad.vdb");
+  EXPECT_TRUE(test::FailsWith([&] { WriteMapFile(path, map); }, path, {"retrieval", "descriptors hold 35 values"}));
+  EXPECT_FALSE(std::filesystem::exists(path));
 }
 
 }  // namespace

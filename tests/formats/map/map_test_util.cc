@@ -2,7 +2,9 @@
 
 #include <unistd.h>
 
+#include <Eigen/Geometry>
 #include <atomic>
+#include <cmath>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -158,6 +160,36 @@ std::string Unsealed(const std::string& path) {
   }
   bytes.resize(bytes.size() - kSealBytes);
   return bytes;
+}
+
+RetrievalIndex RandomRetrievalIndex(std::size_t n, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> normal(0, 1);
+  RetrievalIndex index;
+  index.recipe = kVladRootSiftRecipe;
+  index.source = "photos";
+  index.working_width = 320;
+  index.num_words = 3;
+  index.feature_dim = 4;
+  for (int i = 0; i < 12; ++i) index.vocabulary.push_back(static_cast<float>(normal(rng)));
+  for (std::size_t v = 0; v < n; ++v) {
+    RetrievalView view;
+    view.name = "images/view_" + std::to_string(v) + ".jpg";
+    view.camera.width = 640 + static_cast<int>(v);
+    view.camera.height = 480;
+    view.camera.fx = 500 + normal(rng);
+    view.camera.fy = 501 + normal(rng);
+    view.camera.cx = 319.5 + normal(rng);
+    view.camera.cy = 239.5 + normal(rng);
+    view.cam_from_world = Rigid3d(Eigen::Quaterniond(normal(rng), normal(rng), normal(rng), normal(rng)),
+                                  Eigen::Vector3d(normal(rng), normal(rng), 10 * normal(rng)));
+    index.views.push_back(view);
+    std::vector<float> d(12);
+    double norm = 0;
+    for (float& x : d) norm += std::pow(x = static_cast<float>(normal(rng)), 2);
+    for (float& x : d) index.descriptors.push_back(static_cast<float>(x / std::sqrt(norm)));
+  }
+  return index;
 }
 
 }  // namespace ugs::test

@@ -48,6 +48,10 @@ UncertaintyMap RandomMap(std::size_t n, int sh_degree, std::uint32_t seed, bool 
 UncertaintyMap RandomScaffoldMap(std::size_t n, const ScaffoldGsConfig& config, std::uint32_t seed,
                                  bool with_uncertainty = true);
 
+// A retrieval index of n views (K = 3 words of 4 values), built by hand:
+// distinct poses, intrinsics and names, unit descriptors (fixed seed).
+RetrievalIndex RandomRetrievalIndex(std::size_t n, std::uint32_t seed);
+
 // Every provenance field set to something distinctive.
 MapProvenance FullProvenance();
 

@@ -4,6 +4,7 @@
 // are rejected with a FormatError saying what is wrong. The only test file
 // that includes OpenVDB (its headers are heavy).
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/points/PointAttribute.h>
@@ -427,6 +428,107 @@ TEST_F(ScaffoldMapFixtureTest, AnchorGridThatDisagreesWithTheMetadata) {
   EXPECT_TRUE(ReadFails(
       [](vdb::MetaMap&, vdb::GridPtrVec& grids) { vdbp::dropAttribute(Anchors(grids).tree(), "uncertainty"); },
       {"attribute \"uncertainty\"", "missing"}));
+}
+
+// ---- the retrieval index: a map with one, its grid or metadata changed.
+
+class MapRetrievalFixtureTest : public MapFixtureTest {
+ protected:
+  void SetUp() override {
+    vdb::initialize();
+    map_ = test::RandomMap(kCount, 1, 17);
+    map_.retrieval = test::RandomRetrievalIndex(kViews, 3);
+    WriteMapFile(good_, map_);
+  }
+
+  static constexpr std::size_t kViews = 9;
+
+  // The index's metadata JSON, changed by edit.
+  static Mutation EditedJson(std::function<void(nlohmann::json&)> edit) {
+    return [edit](vdb::MetaMap& meta, vdb::GridPtrVec&) {
+      nlohmann::json j = nlohmann::json::parse(meta.metaValue<std::string>("ugs_retrieval"));
+      edit(j);
+      meta.insertMeta("ugs_retrieval", vdb::StringMetadata(j.dump()));
+    };
+  }
+
+  static vdbp::PointDataGrid& Views(vdb::GridPtrVec& grids) {
+    for (const vdb::GridBase::Ptr& grid : grids) {
+      if (grid->getName() == "retrieval_views") return *vdb::gridPtrCast<vdbp::PointDataGrid>(grid);
+    }
+    throw std::runtime_error("no retrieval_views grid");
+  }
+};
+
+TEST_F(MapRetrievalFixtureTest, PlainOpenVdbSeesOnePointPerViewAtItsCameraCentre) {
+  vdb::io::File file(good_);
+  file.open(false);
+  const auto views = vdb::gridPtrCast<vdbp::PointDataGrid>(file.readGrid("retrieval_views"));
+  ASSERT_TRUE(views);
+  EXPECT_EQ(vdbp::pointCount(views->tree()), kViews);
+  const auto leaf = views->tree().cbeginLeaf();
+  ASSERT_TRUE(leaf);
+  const vdbp::AttributeHandle<std::int32_t> index(leaf->constAttributeArray("index"));
+  const vdbp::AttributeHandle<vdb::Vec3f> position(leaf->constAttributeArray("P"));
+  EXPECT_EQ(leaf->constAttributeArray("descriptor").stride(), 12u);
+  EXPECT_EQ(leaf->constAttributeArray("descriptor").codecType(), "trnc");
+  EXPECT_EQ(leaf->constAttributeArray("cam_from_world").stride(), 7u);
+  // The first point of the leaf: world position = its view's camera centre.
+  vdb::Index voxel = 0;
+  while (leaf->getValue(voxel) == 0) ++voxel;
+  const vdb::Vec3d world = views->transform().indexToWorld(leaf->offsetToGlobalCoord(voxel).asVec3d() +
+                                                           vdb::Vec3d(position.get(0)));
+  const Rigid3d& pose = map_.retrieval.views[index.get(0)].cam_from_world;
+  const Eigen::Vector3d centre = -(pose.rotation.inverse() * pose.translation);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(world[c], centre[c], 1e-5 * (1 + std::abs(centre[c])));
+}
+
+TEST_F(MapRetrievalFixtureTest, InconsistentIndexesAreRefusedNamingWhere) {
+  EXPECT_TRUE(ReadFails([](vdb::MetaMap&, vdb::GridPtrVec& grids) { Remove(grids, "retrieval_views"); },
+                        {"grid \"retrieval_views\"", "missing, but the metadata has an index"}));
+  EXPECT_TRUE(ReadFails([](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.removeMeta("ugs_retrieval"); },
+                        {"grid \"retrieval_views\"", "present, but the metadata has no"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap& meta, vdb::GridPtrVec&) { meta.insertMeta("ugs_retrieval", vdb::StringMetadata("{\"recipe\":")); },
+      {"metadata \"ugs_retrieval\"", "not valid JSON"}));
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) { j["recipe"] = "netvlad-2"; }),
+                        {"metadata \"ugs_retrieval\" at recipe", "\"netvlad-2\"", "rebake"}));
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) { j.erase("vocabulary"); }), {"missing \"vocabulary\""}));
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) { j["num_views"] = kViews + 1; }),
+                        {"view_names", "not an array of num_views names"}));
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) {
+                          j["num_views"] = kViews + 1;
+                          j["view_names"].push_back("extra.jpg");
+                        }),
+                        {"grid \"retrieval_views\"", "holds 9 points but the metadata says 10"}));
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) { j["num_views"] = 1ll << 40; }), {"num_views"}));
+  // Twice the words with twice the vocabulary: the metadata is consistent
+  // in itself, the grid's descriptors are not that long.
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) {
+                          j["num_words"] = 6;
+                          for (int i = 0; i < 12; ++i) j["vocabulary"].push_back(0.5);
+                        }),
+                        {"attribute \"descriptor\"", "stride 12, expected float with stride 24"}));
+  EXPECT_TRUE(ReadFails(EditedJson([](nlohmann::json& j) { j["source"] = "video"; }), {"source \"video\""}));
+}
+
+TEST_F(MapRetrievalFixtureTest, ANonFiniteOrDenormalisedDescriptorIsRefused) {
+  const auto set_descriptor = [](float value) {
+    return [value](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+      auto leaf = Views(grids).tree().beginLeaf();
+      vdbp::AttributeWriteHandle<float> d(leaf->attributeArray("descriptor"));
+      d.set(0, 2, value);
+    };
+  };
+  EXPECT_TRUE(ReadFails(set_descriptor(NAN), {"grid \"retrieval_views\"", "not a finite number"}));
+  EXPECT_TRUE(ReadFails(
+      [](vdb::MetaMap&, vdb::GridPtrVec& grids) {
+        auto leaf = Views(grids).tree().beginLeaf();
+        vdbp::AttributeWriteHandle<double> pose(leaf->attributeArray("cam_from_world"));
+        for (vdb::Index m = 0; m < 4; ++m) pose.set(0, m, 0.0);
+      },
+      {"grid \"retrieval_views\"", "quaternion has norm 0"}));
+  EXPECT_TRUE(ReadFails(set_descriptor(3.f), {"grid \"retrieval_views\"", "have norm", "not 1"}));
 }
 
 }  // namespace

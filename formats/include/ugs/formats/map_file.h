@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "ugs/formats/retrieval_index.h"
 #include "ugs/formats/splat_model.h"
 
 namespace ugs {
@@ -54,6 +55,9 @@ struct UncertaintyMap {
   // stored value.
   double voxel_size = 0;
   MapProvenance provenance;
+  // Global descriptors of the training views, for localization without a
+  // prior (ugs/retrieval/retrieval.h); empty: the map has none.
+  RetrievalIndex retrieval;
 };
 
 enum class MapCompression {

@@ -12,6 +12,7 @@
 #include "ugs/formats/gaussians.h"
 #include "ugs/gradients/fisher.h"
 #include "ugs/gradients/scaffold_fisher.h"
+#include "ugs/mapper/retrieval_bake.h"
 
 namespace ugs {
 
@@ -37,6 +38,9 @@ struct BakeOptions {
   int width = 256;          // Fisher renders at this width (cameras scaled); 0: the cameras' own
   int num_threads = 0;      // 0: TBB's default
   double voxel_size = 0;    // of the uncertainty field; 0: automatic
+  // The retrieval index of the views, for localization without a prior
+  // (source "none": no index).
+  RetrievalBakeOptions retrieval;
 
   // Empty when valid; otherwise a sentence naming the option and value.
   std::string Validate() const;
@@ -58,6 +62,12 @@ struct BakeReport {
   // percentiles above are over the others.
   std::size_t num_unconstrained = 0;
   std::size_t file_bytes = 0;
+  // The retrieval index: "photos", "renders" or "none"; its views, size and
+  // build time.
+  std::string retrieval_source = "none";
+  std::size_t retrieval_views = 0, retrieval_bytes = 0;
+  double retrieval_seconds = 0;
+  std::string retrieval_skipped;  // why source auto built none (too few features)
 };
 
 // u_i = sum over the chosen parameters k of 1 / (H_ik + lambda): the trace of

@@ -33,8 +33,9 @@ struct InspectOptions {
 // then file_size_bytes, memory_bytes. A map file (format "ugs-map") adds
 // format_version, uncertainty {p1..p99}, uncertainty_histogram {zeros,
 // edges, counts} (decade bins), information {p1..p99}, field {voxel_size,
-// active_voxels, background} and provenance {...}; uncertainty and
-// information are null when not stored. Throws FormatError if the input is
+// active_voxels, background}, provenance {...} and retrieval {recipe,
+// source, views, num_words, feature_dim, working_width, bytes}; uncertainty,
+// information and retrieval are null when not stored. Throws FormatError if the input is
 // unreadable.
 std::string InspectMap(const std::string& path, const InspectOptions& options = {});
 

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "ugs/mapper/retrieval_bake.h"
 #include "ugs/training/scaffold_init.h"
 #include "ugs/training/gaussian_trainer.h"
 #include "ugs/training/scaffold_trainer.h"
@@ -57,6 +58,10 @@ struct TrainCommandOptions {
   ScaffoldTrainOptions train;
   GaussianTrainOptions gaussians;  // --model 3dgs
   TriangulationOptions triangulation;
+  // The map's retrieval index (docs/retrieval.md): auto and photos index the
+  // training photos as loaded (undistorted, downscaled), renders the trained
+  // map at their poses, none builds none.
+  RetrievalBakeOptions retrieval;
 
   // Empty when valid; else a sentence naming the option and value.
   std::string Validate() const;
@@ -74,6 +79,9 @@ struct TrainCommandReport {
   ViewMetrics train_metrics, test_metrics;
   double load_seconds = 0, init_seconds = 0, train_seconds = 0, evaluate_seconds = 0, write_seconds = 0,
          total_seconds = 0;
+  std::string retrieval_source = "none";  // of the index written: photos | renders | none
+  std::string retrieval_skipped;          // why auto built none
+  double retrieval_seconds = 0;
 };
 
 // Runs the command; progress lines go to log. snapshot (optional) sees the
