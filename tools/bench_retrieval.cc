@@ -34,6 +34,7 @@
 
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/image.h"
+#include "ugs/formats/pose.h"
 #include "ugs/formats/split.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/render/rasterizer.h"
@@ -55,9 +56,6 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-Eigen::Vector3d Centre(const Rigid3d& cam_from_world) {
-  return -(cam_from_world.rotation.inverse() * cam_from_world.translation);
-}
 
 double AxisAngleDeg(const Rigid3d& a, const Rigid3d& b) {
   const Eigen::Vector3d za = a.rotation.inverse() * Eigen::Vector3d::UnitZ();
@@ -84,7 +82,7 @@ struct Dataset {
 int TrulyNearest(const Dataset& data, const Rigid3d& query) {
   std::vector<std::pair<double, int>> by_distance;
   for (std::size_t v = 0; v < data.views.size(); ++v) {
-    by_distance.push_back({(Centre(data.views[v].cam_from_world) - Centre(query)).norm(), int(v)});
+    by_distance.push_back({(CameraCentreInWorld(data.views[v].cam_from_world) - CameraCentreInWorld(query)).norm(), int(v)});
   }
   std::sort(by_distance.begin(), by_distance.end());
   by_distance.resize(std::min<std::size_t>(5, by_distance.size()));
@@ -118,7 +116,7 @@ void Bench(const Dataset& data, const ugs::VladOptions& options, int top_k) {
                              [&](const ugs::RetrievedView& r) { return r.view == truth; });
     }
     const Rigid3d& found = index.views[top[0].view].cam_from_world;
-    centre_error.push_back((Centre(found) - Centre(data.queries[q].cam_from_world)).norm());
+    centre_error.push_back((CameraCentreInWorld(found) - CameraCentreInWorld(data.queries[q].cam_from_world)).norm());
     angle_error.push_back(AxisAngleDeg(found, data.queries[q].cam_from_world));
   }
   const double n = data.queries.size();

@@ -9,6 +9,7 @@
 
 #include "map_file_grids.h"
 #include "map_file_point_grid.h"
+#include "ugs/formats/pose.h"
 
 namespace ugs::map_internal {
 namespace {
@@ -22,9 +23,6 @@ constexpr char kDescriptorAttribute[] = "descriptor";  // float x K*D
 // A view count the metadata may claim before the grid has confirmed it.
 constexpr std::size_t kMaxViews = std::size_t{1} << 24;
 
-Eigen::Vector3d Centre(const Rigid3d& cam_from_world) {
-  return -(cam_from_world.rotation.inverse() * cam_from_world.translation);
-}
 
 [[noreturn]] void FailKey(const std::string& path, const std::string& where, const std::string& message) {
   throw FormatError(path, Quoted("metadata", kRetrievalKey) + (where.empty() ? "" : " at " + where), message);
@@ -68,7 +66,7 @@ vdbp::PointDataGrid::Ptr BuildRetrievalGrid(const RetrievalIndex& index) {
   std::vector<double> poses, intrinsics;
   std::vector<std::int32_t> sizes;
   for (const RetrievalView& view : index.views) {
-    const Eigen::Vector3d c = Centre(view.cam_from_world);
+    const Eigen::Vector3d c = CameraCentreInWorld(view.cam_from_world);
     centres.insert(centres.end(), {float(c.x()), float(c.y()), float(c.z())});
     const Eigen::Quaterniond& q = view.cam_from_world.rotation;
     const Eigen::Vector3d& t = view.cam_from_world.translation;

@@ -15,6 +15,7 @@
 
 #include "match/match_test_util.h"
 #include "ugs/formats/camera_set.h"
+#include "ugs/formats/pose.h"
 #include "ugs/formats/split.h"
 
 namespace ugs {
@@ -136,9 +137,6 @@ double AxisAngleDeg(const Rigid3d& a, const Rigid3d& b) {
   return std::acos(std::clamp(za.dot(zb), -1.0, 1.0)) * 180 / M_PI;
 }
 
-Eigen::Vector3d Centre(const Rigid3d& cam_from_world) {
-  return -(cam_from_world.rotation.inverse() * cam_from_world.translation);
-}
 
 TEST(FoxRetrieval, TestPhotosRetrieveTrainingPhotosTakenFromNearby) {
   const std::filesystem::path folder = FoxFolder();
@@ -168,9 +166,9 @@ TEST(FoxRetrieval, TestPhotosRetrieveTrainingPhotosTakenFromNearby) {
     angles.push_back(AxisAngleDeg(found, query.cam_from_world));
     // Rank of the retrieved view's centre among the training centres by
     // distance to the query's.
-    const double d = (Centre(found) - Centre(query.cam_from_world)).norm();
+    const double d = (CameraCentreInWorld(found) - CameraCentreInWorld(query.cam_from_world)).norm();
     int closer = 0;
-    for (const RetrievalView& v : index.views) closer += (Centre(v.cam_from_world) - Centre(query.cam_from_world)).norm() < d;
+    for (const RetrievalView& v : index.views) closer += (CameraCentreInWorld(v.cam_from_world) - CameraCentreInWorld(query.cam_from_world)).norm() < d;
     top1_near += closer < 5;
   }
   std::sort(angles.begin(), angles.end());
