@@ -45,7 +45,7 @@ ugs_localizer_module(ugs_localizer
           src/localize/particle_run.cc src/localize/particles.cc src/localize/photometric_alignment.cc
           src/localize/query_level.cc src/localize/refinement.cc src/localize/renderer_pool.cc
           src/localize/ssim.cc src/localize/verification.cc
-  LINK PUBLIC ugs_render ugs_pnp ugs_match ugs_formats PRIVATE ${OpenCV_LIBS} TBB::tbb)
+  LINK PUBLIC ugs_render ugs_pnp ugs_match ugs_retrieval ugs_formats PRIVATE ${OpenCV_LIBS} TBB::tbb)
 
 add_executable(ugs-loc src/app/eval_command.cc src/app/localize_command.cc src/app/main.cc)
 target_link_libraries(ugs-loc PRIVATE ugs_localizer ugs_eval ugs_commands ugs_render ugs_formats CLI11::CLI11

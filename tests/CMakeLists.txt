@@ -73,8 +73,8 @@ add_dependencies(eval_tests ugs-make-queries)
 ugs_test_executable(localize_tests
   SOURCES localize/appearance_test.cc localize/embedding_example_test.cc localize/lifting_test.cc
           localize/localizer_contract_test.cc localize/localizer_test.cc
-          localize/particles_test.cc localize/photometric_alignment_test.cc localize/scaffold_localize_test.cc
-          localize/small_scene.cc
+          localize/particles_test.cc localize/photometric_alignment_test.cc localize/retrieval_localize_test.cc
+          localize/scaffold_localize_test.cc localize/small_scene.cc
           localize/ugs_loc_cli_test.cc localize/uncertainty_path_test.cc
   LINK ugs_localizer ugs_mapper ugs_uncertainty_evidence ugs_query_sets ugs_eval ${OpenCV_LIBS} nlohmann_json::nlohmann_json TBB::tbb)
 

@@ -97,6 +97,10 @@ QueryResult ReadResult(const Field& field, const OrderedJson& ordered) {
   result.prior_index = field["prior_index"].Int();
   if (result.prior_index < -1) field["prior_index"].Fail("result " + Quoted(result.name) + ": expected -1 or an index");
   result.score = field["score"].Number();
+  if (const std::optional<Field> view = field.Optional("retrieved_view")) {
+    result.retrieved_view = view->String();
+    if (result.retrieved_view.empty()) view->Fail("result " + Quoted(result.name) + ": an empty view name");
+  }
   return result;
 }
 
@@ -121,7 +125,7 @@ OrderedJson ResultJson(const QueryResult& result) {
     if (stages.contains(stage.stage)) InvalidResult(result.name, "duplicate stage " + Quoted(stage.stage));
     stages[stage.stage] = stage.ms;
   }
-  return {{"name", result.name},
+  OrderedJson out = {{"name", result.name},
           {"status", QueryStatusName(result.status)},
           {"reason", result.reason},
           {"cam_from_world", {{"qvec", {q[0], q[1], q[2], q[3]}}, {"tvec", {t[0], t[1], t[2]}}}},
@@ -131,6 +135,8 @@ OrderedJson ResultJson(const QueryResult& result) {
           {"stage_ms", std::move(stages)},
           {"prior_index", result.prior_index},
           {"score", result.score}};
+  if (!result.retrieved_view.empty()) out["retrieved_view"] = result.retrieved_view;
+  return out;
 }
 
 }  // namespace
@@ -143,14 +149,16 @@ const char* PoseSourceName(PoseSource source) {
       return "pnp";
     case PoseSource::kPhotometric:
       return "photometric";
+    case PoseSource::kRetrieval:
+      return "retrieval";
   }
   return "prior";
 }
 
 PoseSource ParsePoseSource(const std::string& text) {
-  for (const PoseSource source : {PoseSource::kPrior, PoseSource::kPnp, PoseSource::kPhotometric})
+  for (const PoseSource source : {PoseSource::kPrior, PoseSource::kPnp, PoseSource::kPhotometric, PoseSource::kRetrieval})
     if (text == PoseSourceName(source)) return source;
-  throw std::invalid_argument("unknown pose source \"" + text + "\" (prior, pnp, photometric)");
+  throw std::invalid_argument("unknown pose source \"" + text + "\" (prior, pnp, photometric, retrieval)");
 }
 
 const char* QueryStatusName(QueryStatus status) {

@@ -63,7 +63,11 @@ struct LocalizeResult {
   std::string reason;  // why the status is not ok (empty when ok)
   Rigid3d cam_from_world;
   PoseSource pose_source = PoseSource::kPrior;  // what cam_from_world is
-  int prior_index = -1;  // prior the final particle descends from
+  int prior_index = -1;  // prior the final particle descends from (-1: a retrieved view)
+  // The retrieval index's view (into the map's RetrievalIndex::views) whose
+  // pose was the final particle's prior; -1 when the caller's prior was.
+  int retrieved_view = -1;
+  std::string retrieved_view_name;  // its name (empty: -1)
   int num_inliers = 0;
   double score = 0;
   // Of the final pose (rotation [rad] as a left perturbation in the camera

@@ -193,6 +193,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
       line << "[" << q + 1 << "/" << queries.queries.size() << "] " << query.name << ": "
            << QueryStatusName(r.status) << ", " << r.num_inliers << " inliers, " << std::fixed
            << std::setprecision(2) << StageMs(r, "total") / 1000.0 << " s";
+      if (!r.retrieved_view_name.empty()) line << ", from retrieved view " << r.retrieved_view_name;
       if (!r.reason.empty()) line << " (" << r.reason << ")";
       std::cerr << line.str() << std::endl;
     }

@@ -111,6 +111,8 @@ std::string LocalizeOptions::Validate() const {
     error << "support_radius_px must be positive, got " << support_radius_px;
   } else if (min_support < 0) {
     error << "min_support must be >= 0, got " << min_support;
+  } else if (retrieval_top_k < 1 || retrieval_top_k > 64) {
+    error << "retrieval_top_k must be in [1, 64], got " << retrieval_top_k;
   }
   if (!error.str().empty()) return error.str();
   for (std::size_t i = 0; i < iterations.size(); ++i) {
@@ -230,6 +232,10 @@ LocalizeOptions Default(int iterations) {
   // texture), the direct alignment still finds the view's layout: +5 points
   // of 5 cm / 5 deg recall on the built-in scene, nothing for `ok` queries.
   o.photometric_fallback = true;
+  // A prior far off (the built-in scene's three DFNet priors 27-54 cm, 14-22
+  // deg away) leaves its particles without evidence: the map's own views
+  // are tried before giving up.
+  o.retrieve_when_prior_fails = true;
   return o;
 }
 

@@ -10,6 +10,7 @@
 #include "localizer_impl.h"
 #include "refinement.h"
 #include "ugs/formats/map_source.h"
+#include "ugs/retrieval/retrieval.h"
 
 namespace ugs {
 namespace {
@@ -76,6 +77,32 @@ std::string FailureReason(const std::exception_ptr& error) {
   }
 }
 
+// The rank of a status: ok before low_confidence before failed.
+int Rank(QueryStatus status) { return static_cast<int>(status); }
+
+// Refines from the poses of the index's views nearest the photo; the
+// result's prior_index is -1 and retrieved_view the view the final
+// particle came from.
+void RefineFromRetrieval(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
+                         const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result) {
+  const RetrievalIndex& index = impl.map.retrieval;
+  const auto start = Clock::now();
+  const std::vector<RetrievedView> top = Retrieve(index, QueryDescriptor(index, image, camera), options.retrieval_top_k);
+  const double retrieval_ms = MsSince(start);
+  std::vector<IndexedPrior> priors;
+  for (std::size_t i = 0; i < top.size(); ++i) priors.emplace_back(int(i), index.views[top[i].view].cam_from_world);
+  *result = LocalizeResult{};
+  result->cam_from_world = priors.front().second;
+  result->prior_index = 0;
+  localize_internal::Refinement(impl, image, camera, priors, options, arena, result).Run();
+  const int rank = result->prior_index >= 0 ? result->prior_index : 0;
+  result->retrieved_view = top[rank].view;
+  result->retrieved_view_name = index.views[top[rank].view].name;
+  result->prior_index = -1;
+  if (result->pose_source == PoseSource::kPrior) result->pose_source = PoseSource::kRetrieval;
+  result->stage_times.insert(result->stage_times.begin(), StageTime{"retrieval", retrieval_ms});
+}
+
 }  // namespace
 
 Localizer::Localizer(UncertaintyMap map, std::shared_ptr<const Matcher> matcher) : impl_(std::make_unique<Impl>()) {
@@ -118,9 +145,15 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
     result.stage_times.push_back({"total", MsSince(total_start)});
     return std::move(result);
   };
+  const bool can_retrieve = !impl_->map.retrieval.empty();
+  const bool from_retrieval = priors.empty() && can_retrieve && options.retrieve_without_prior;
   std::string unusable;
-  if (priors.empty()) {
-    unusable = "no pose prior given";
+  if (priors.empty() && !from_retrieval) {
+    unusable = can_retrieve ? "no pose prior given (retrieval without a prior is off)"
+                            : "no pose prior given, and the map has no retrieval index";
+  } else if (from_retrieval) {
+    unusable = CheckQuery(image, camera);
+    if (unusable.empty() && NumElements(impl_->map.model) == 0) unusable = "the map holds no Gaussians";
   } else if (usable.empty()) {
     unusable = "no usable pose prior: " + dropped;
     dropped.clear();
@@ -140,7 +173,21 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   std::exception_ptr error;
   arena.execute([&] {
     try {
+      if (from_retrieval) {
+        RefineFromRetrieval(*impl_, image, camera, options, arena, &result);
+        return;
+      }
       localize_internal::Refinement(*impl_, image, camera, usable, options, arena, &result).Run();
+      if (result.status == QueryStatus::kOk || !can_retrieve || !options.retrieve_when_prior_fails) return;
+      LocalizeResult retrieved;
+      RefineFromRetrieval(*impl_, image, camera, options, arena, &retrieved);
+      if (Rank(retrieved.status) < Rank(result.status) && retrieved.status == QueryStatus::kOk) {
+        result = std::move(retrieved);
+      } else {
+        result.reason += (result.reason.empty() ? "" : "; ") + std::string("retrieval found no better pose (") +
+                         QueryStatusName(retrieved.status) + (retrieved.reason.empty() ? "" : ": " + retrieved.reason) +
+                         ")";
+      }
     } catch (...) {
       error = std::current_exception();
     }
@@ -148,8 +195,10 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   if (error) {
     // What the refinement did is void; the prior is returned, with why.
     LocalizeResult failed;
-    failed.cam_from_world = usable.front().second;
-    failed.prior_index = usable.front().first;
+    if (!usable.empty()) {
+      failed.cam_from_world = usable.front().second;
+      failed.prior_index = usable.front().first;
+    }
     failed.reason = FailureReason(error);
     failed.stage_times = std::move(result.stage_times);
     result = std::move(failed);
@@ -169,6 +218,7 @@ QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result)
   out.stage_times = result.stage_times;
   out.prior_index = result.prior_index;
   out.score = result.score;
+  out.retrieved_view = result.retrieved_view_name;
   return out;
 }
 

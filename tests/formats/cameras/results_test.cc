@@ -54,8 +54,9 @@ ResultSet MakeSet() {
 }
 
 TEST(ResultsTest, PoseSourceIsOptionalAndInferredWhenAbsent) {
-  for (const PoseSource source : {PoseSource::kPrior, PoseSource::kPnp, PoseSource::kPhotometric})
+  for (const PoseSource source : {PoseSource::kPrior, PoseSource::kPnp, PoseSource::kPhotometric, PoseSource::kRetrieval})
     EXPECT_EQ(ParsePoseSource(PoseSourceName(source)), source);
+  EXPECT_STREQ(PoseSourceName(PoseSource::kRetrieval), "retrieval");
   EXPECT_THROW(ParsePoseSource("guess"), std::invalid_argument);
   const TempDir dir;
   const std::string path = dir.File("R.json");
@@ -229,6 +230,24 @@ TEST(ResultsTest, BenchmarkTxtHasOneLinePerResultWithPositiveW) {
   ResultSet spaced = set;
   spaced.results[0].name = "seq 03.png";
   EXPECT_THROW(WriteBenchmarkTxt(path, spaced), std::invalid_argument);
+}
+
+TEST(ResultsTest, TheRetrievedViewIsWrittenWhereThereIsOneAndReadBack) {
+  const TempDir dir;
+  const std::string path = dir.File("R.json");
+  ResultSet set = MakeSet();
+  set.results[0].retrieved_view = "images/0042.jpg";
+  set.results[0].prior_index = -1;
+  WriteResults(path, set);
+  nlohmann::json document = nlohmann::json::parse(test::ReadText(path));
+  EXPECT_EQ(document["results"][0]["retrieved_view"], "images/0042.jpg");
+  EXPECT_FALSE(document["results"][1].contains("retrieved_view"));
+  const ResultSet read = ReadResults(path);
+  EXPECT_EQ(read.results[0].retrieved_view, "images/0042.jpg");
+  EXPECT_EQ(read.results[1].retrieved_view, "");
+  document["results"][1]["retrieved_view"] = "";
+  WriteText(path, document.dump());
+  EXPECT_THROW(ReadResults(path), FormatError);
 }
 
 }  // namespace

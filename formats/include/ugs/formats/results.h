@@ -26,9 +26,12 @@ QueryStatus ParseQueryStatus(const std::string& text);
 // Where a result's pose came from: the prior itself (nothing refined it), a
 // PnP solution (the evidence behind num_inliers and the covariance), or the
 // photometric alignment (no PnP evidence for it).
-enum class PoseSource { kPrior, kPnp, kPhotometric };
+// What a result's pose is: the prior unchanged, a PnP's, the photometric
+// alignment's, or a retrieved view's pose unchanged (a query without a
+// prior whose refinement found nothing better).
+enum class PoseSource { kPrior, kPnp, kPhotometric, kRetrieval };
 
-// "prior", "pnp", "photometric".
+// "prior", "pnp", "photometric", "retrieval".
 const char* PoseSourceName(PoseSource source);
 // The inverse; std::invalid_argument naming the text and the valid names.
 PoseSource ParsePoseSource(const std::string& text);
@@ -53,6 +56,10 @@ struct QueryResult {
   std::vector<StageTime> stage_times;  // in pipeline order; stage names unique
   int prior_index = -1;                // the prior that led to the pose, -1 if none
   double score = 0;
+  // The map's retrieval view whose pose led to the pose (a query without a
+  // prior, or priors that found no evidence); empty when the query's prior
+  // did. Optional in R.json ("retrieved_view").
+  std::string retrieved_view;
 };
 
 struct ResultSet {

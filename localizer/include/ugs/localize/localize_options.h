@@ -157,6 +157,16 @@ struct LocalizeOptions {
   double support_radius_px = 2.0;
   int min_support = 12;
 
+  // Priors from the map's retrieval index (docs/retrieval.md; a map without
+  // one ignores these). A query without a prior gets the poses of the
+  // retrieval_top_k views nearest its photo as priors; with
+  // retrieve_when_prior_fails, a query whose priors end without `ok`
+  // evidence is refined again from those, and that result replaces the
+  // priors' only where it is `ok` (a prior never becomes `ok` unsupported).
+  bool retrieve_without_prior = true;
+  bool retrieve_when_prior_fails = false;
+  int retrieval_top_k = 5;
+
   // Return the final particle's correspondences and inlier flags
   // (LocalizeResult::correspondences), for pictures and diagnostics. Off by
   // default: every particle then keeps its own until the winner is known.
