@@ -57,9 +57,11 @@ TEST(RetrievalLocalize, QueriesWithoutAPriorStartFromTheirNearestViews) {
 TEST(RetrievalLocalize, AFarPriorIsRescuedByTheDefaultConfigOnly) {
   const SmallScene& s = GetSmallScene();
   const PosedImage& query = s.scene.query_views.images[0];
-  // 60 cm and 25 deg off: far outside any particle's reach.
-  const Eigen::Quaterniond turn(Eigen::AngleAxisd(25 * M_PI / 180, Eigen::Vector3d::UnitY()));
-  const Rigid3d far(turn * query.cam_from_world.rotation, query.cam_from_world.translation + Eigen::Vector3d(0.6, 0, 0));
+  // Looking the other way, 50 cm aside: no particle's render shares a
+  // feature with the photo. (60 cm and 25 deg the default config still
+  // recovered from the prior itself.)
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY()));
+  const Rigid3d far(turn * query.cam_from_world.rotation, query.cam_from_world.translation + Eigen::Vector3d(0.5, 0, 0));
   const Image photo = Photo(s, query.cam_from_world);
   const LocalizeResult rescued = IndexedLocalizer().Refine(photo, s.camera, {far}, Quick("default"));
   EXPECT_EQ(rescued.status, QueryStatus::kOk) << rescued.reason;

@@ -10,7 +10,6 @@
 #include "localizer_impl.h"
 #include "refinement.h"
 #include "ugs/formats/map_source.h"
-#include "ugs/retrieval/retrieval.h"
 
 namespace ugs {
 namespace {
@@ -80,28 +79,6 @@ std::string FailureReason(const std::exception_ptr& error) {
 // The rank of a status: ok before low_confidence before failed.
 int Rank(QueryStatus status) { return static_cast<int>(status); }
 
-// Refines from the poses of the index's views nearest the photo; the
-// result's prior_index is -1 and retrieved_view the view the final
-// particle came from.
-void RefineFromRetrieval(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
-                         const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result) {
-  const RetrievalIndex& index = impl.map.retrieval;
-  const auto start = Clock::now();
-  const std::vector<RetrievedView> top = Retrieve(index, QueryDescriptor(index, image, camera), options.retrieval_top_k);
-  const double retrieval_ms = MsSince(start);
-  std::vector<IndexedPrior> priors;
-  for (std::size_t i = 0; i < top.size(); ++i) priors.emplace_back(int(i), index.views[top[i].view].cam_from_world);
-  *result = LocalizeResult{};
-  result->cam_from_world = priors.front().second;
-  result->prior_index = 0;
-  localize_internal::Refinement(impl, image, camera, priors, options, arena, result).Run();
-  const int rank = result->prior_index >= 0 ? result->prior_index : 0;
-  result->retrieved_view = top[rank].view;
-  result->retrieved_view_name = index.views[top[rank].view].name;
-  result->prior_index = -1;
-  if (result->pose_source == PoseSource::kPrior) result->pose_source = PoseSource::kRetrieval;
-  result->stage_times.insert(result->stage_times.begin(), StageTime{"retrieval", retrieval_ms});
-}
 
 }  // namespace
 
@@ -174,13 +151,13 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   arena.execute([&] {
     try {
       if (from_retrieval) {
-        RefineFromRetrieval(*impl_, image, camera, options, arena, &result);
+        localize_internal::Refinement::RunFromRetrieval(*impl_, image, camera, options, arena, &result);
         return;
       }
       localize_internal::Refinement(*impl_, image, camera, usable, options, arena, &result).Run();
       if (result.status == QueryStatus::kOk || !can_retrieve || !options.retrieve_when_prior_fails) return;
       LocalizeResult retrieved;
-      RefineFromRetrieval(*impl_, image, camera, options, arena, &retrieved);
+      localize_internal::Refinement::RunFromRetrieval(*impl_, image, camera, options, arena, &retrieved);
       if (Rank(retrieved.status) < Rank(result.status) && retrieved.status == QueryStatus::kOk) {
         result = std::move(retrieved);
       } else {

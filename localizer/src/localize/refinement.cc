@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "ugs/localize/particles.h"
+#include "ugs/retrieval/retrieval.h"
 
 namespace ugs::localize_internal {
 namespace {
@@ -282,6 +283,26 @@ void Refinement::ShortOfOk() {
     result_->covariance = particle_covariance;
     result_->covariance_valid = particle_covariance_valid;
   }
+}
+
+void Refinement::RunFromRetrieval(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
+                                  const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result) {
+  const RetrievalIndex& index = impl.map.retrieval;
+  const auto start = Clock::now();
+  const std::vector<RetrievedView> top = Retrieve(index, QueryDescriptor(index, image, camera), options.retrieval_top_k);
+  const double retrieval_ms = MsSince(start);
+  std::vector<IndexedPrior> priors;
+  for (std::size_t i = 0; i < top.size(); ++i) priors.emplace_back(int(i), index.views[top[i].view].cam_from_world);
+  *result = LocalizeResult{};
+  result->cam_from_world = priors.front().second;
+  result->prior_index = 0;
+  Refinement(impl, image, camera, priors, options, arena, result).Run();
+  const int rank = result->prior_index >= 0 ? result->prior_index : 0;
+  result->retrieved_view = top[rank].view;
+  result->retrieved_view_name = index.views[top[rank].view].name;
+  result->prior_index = -1;
+  if (result->pose_source == PoseSource::kPrior) result->pose_source = PoseSource::kRetrieval;
+  result->stage_times.insert(result->stage_times.begin(), StageTime{"retrieval", retrieval_ms});
 }
 
 }  // namespace ugs::localize_internal

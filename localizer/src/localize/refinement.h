@@ -27,6 +27,12 @@ class Refinement {
   // Fills the result but its "total" stage and the dropped-prior note.
   void Run();
 
+  // A refinement from the poses of the map's retrieval views nearest the
+  // photo (docs/retrieval.md) into *result (reset first): prior_index -1,
+  // retrieved_view the view the final particle came from.
+  static void RunFromRetrieval(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
+                               const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result);
+
  private:
   void Prepare();
   void DealParticles();
