@@ -76,6 +76,10 @@ std::string FailureReason(const std::exception_ptr& error) {
   }
 }
 
+// The rank of a status: ok before low_confidence before failed.
+int Rank(QueryStatus status) { return static_cast<int>(status); }
+
+
 }  // namespace
 
 Localizer::Localizer(UncertaintyMap map, std::shared_ptr<const Matcher> matcher) : impl_(std::make_unique<Impl>()) {
@@ -118,9 +122,15 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
     result.stage_times.push_back({"total", MsSince(total_start)});
     return std::move(result);
   };
+  const bool can_retrieve = !impl_->map.retrieval.empty();
+  const bool from_retrieval = priors.empty() && can_retrieve && options.retrieve_without_prior;
   std::string unusable;
-  if (priors.empty()) {
-    unusable = "no pose prior given";
+  if (priors.empty() && !from_retrieval) {
+    unusable = can_retrieve ? "no pose prior given (retrieval without a prior is off)"
+                            : "no pose prior given, and the map has no retrieval index";
+  } else if (from_retrieval) {
+    unusable = CheckQuery(image, camera);
+    if (unusable.empty() && NumElements(impl_->map.model) == 0) unusable = "the map holds no Gaussians";
   } else if (usable.empty()) {
     unusable = "no usable pose prior: " + dropped;
     dropped.clear();
@@ -140,7 +150,21 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   std::exception_ptr error;
   arena.execute([&] {
     try {
+      if (from_retrieval) {
+        localize_internal::Refinement::RunFromRetrieval(*impl_, image, camera, options, arena, &result);
+        return;
+      }
       localize_internal::Refinement(*impl_, image, camera, usable, options, arena, &result).Run();
+      if (result.status == QueryStatus::kOk || !can_retrieve || !options.retrieve_when_prior_fails) return;
+      LocalizeResult retrieved;
+      localize_internal::Refinement::RunFromRetrieval(*impl_, image, camera, options, arena, &retrieved);
+      if (Rank(retrieved.status) < Rank(result.status) && retrieved.status == QueryStatus::kOk) {
+        result = std::move(retrieved);
+      } else {
+        result.reason += (result.reason.empty() ? "" : "; ") + std::string("retrieval found no better pose (") +
+                         QueryStatusName(retrieved.status) + (retrieved.reason.empty() ? "" : ": " + retrieved.reason) +
+                         ")";
+      }
     } catch (...) {
       error = std::current_exception();
     }
@@ -148,8 +172,10 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
   if (error) {
     // What the refinement did is void; the prior is returned, with why.
     LocalizeResult failed;
-    failed.cam_from_world = usable.front().second;
-    failed.prior_index = usable.front().first;
+    if (!usable.empty()) {
+      failed.cam_from_world = usable.front().second;
+      failed.prior_index = usable.front().first;
+    }
     failed.reason = FailureReason(error);
     failed.stage_times = std::move(result.stage_times);
     result = std::move(failed);
@@ -169,6 +195,7 @@ QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result)
   out.stage_times = result.stage_times;
   out.prior_index = result.prior_index;
   out.score = result.score;
+  out.retrieved_view = result.retrieved_view_name;
   return out;
 }
 
