@@ -16,7 +16,15 @@
 // query once more against the same map exported to explicit Gaussians at the
 // query's pose (decoded there, uncertainty carried per element), so that the
 // cost of decoding per render shows as a ratio of query times.
+//
+// The map carries a retrieval index of renders of itself at the training
+// poses, as `ugs-map bake` builds one for a map without photos
+// (docs/retrieval.md; --no-index: none). --without-priors also runs each
+// configuration with no prior at all (retrieval only). With the index, the
+// default's retry of failed priors from retrieval is measured against the
+// default without it ("no-rescue") on the queries whose prior alone ends ok.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -34,6 +42,9 @@
 #include "ugs/gradients/fisher.h"
 #include "ugs/gradients/scaffold_fisher.h"
 #include "ugs/mapper/bake.h"
+#include "ugs/mapper/retrieval_bake.h"
+#include "ugs/render/render_output.h"
+#include "ugs/retrieval/retrieval.h"
 #include "ugs/mapper/scaffold_distill.h"
 #include "ugs/render/rasterizer.h"
 #include "ugs/mapper/synth_scene.h"
@@ -54,7 +65,35 @@ struct Query {
 struct Variant {
   std::string label;
   ugs::LocalizeOptions options;
+  bool without_prior = false;  // the query is given no prior (retrieval only)
 };
+
+// A retrieval index with the bake's defaults: of renders of the map at the
+// training poses (what `ugs-map bake` builds for a map without photos), or
+// of the training photos (renders of the clean scene, as `ugs-map synth`
+// writes them and `ugs-map bake` indexes them).
+void AddRetrievalIndex(const ugs::SynthScene& scene, const ugs::SynthSceneOptions& scene_options,
+                       const std::string& source, ugs::UncertaintyMap* map) {
+  const auto t0 = Clock::now();
+  const std::vector<ugs::PosedImage>& training_views = scene.training_views.images;
+  ugs::RetrievalBakeOptions options;
+  options.source = "renders";
+  if (source == "renders") {
+    map->retrieval = ugs::BuildMapRetrievalIndex(map->model, training_views, options);
+  } else {
+    std::vector<ugs::IndexedView> views;
+    for (const ugs::PosedImage& p : training_views) views.push_back({p.name, p.camera, p.cam_from_world});
+    const ugs::RenderOptions render = ugs::SynthRenderOptions(scene_options);
+    const auto photo = [&](std::size_t i) {
+      const ugs::PosedImage& p = training_views[i];
+      return ugs::RenderResultToImage(ugs::Render(scene.clean, p.camera, p.cam_from_world, render));
+    };
+    map->retrieval = ugs::BuildRetrievalIndex(views, photo, "photos", options.vlad);
+  }
+  std::printf("retrieval index: %zu views (%s), %d words, %d px, %.1f s, %.0f KB\n", map->retrieval.views.size(),
+              map->retrieval.source.c_str(), map->retrieval.num_words, map->retrieval.working_width, Seconds(t0),
+              map->retrieval.stored_bytes() / 1e3);
+}
 
 // The median baked uncertainty of the elements (Gaussians, or neural
 // Gaussians by their centres) in the poorly seen region against the rest,
@@ -162,6 +201,42 @@ ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::
   return map;
 }
 
+// Per variant, how many final poses descend from a retrieved view; and the
+// rescue's cost to the queries that need none: the default's time against
+// no-rescue's on the queries no-rescue ends ok.
+void PrintRetrievalSummary(const std::vector<Variant>& variants, const std::vector<ugs::ResultSet>& results,
+                           const std::vector<std::vector<double>>& seconds) {
+  std::printf("poses from a retrieved view:");
+  for (std::size_t v = 0; v < variants.size(); ++v) {
+    int from_retrieval = 0, ok_from_retrieval = 0;
+    for (const ugs::QueryResult& r : results[v].results)
+      if (!r.retrieved_view.empty()) {
+        ++from_retrieval;
+        ok_from_retrieval += r.status == ugs::QueryStatus::kOk;
+      }
+    std::printf(" %s %d (%d ok)", variants[v].label.c_str(), from_retrieval, ok_from_retrieval);
+  }
+  std::printf("\n");
+  const auto find = [&](const std::string& label) -> int {
+    for (std::size_t v = 0; v < variants.size(); ++v)
+      if (variants[v].label == label) return int(v);
+    return -1;
+  };
+  const int with = find("default"), without = find("no-rescue");
+  if (with < 0 || without < 0) return;
+  double t_with = 0, t_without = 0;
+  int n = 0;
+  for (std::size_t i = 0; i < results[without].results.size(); ++i) {
+    if (results[without].results[i].status != ugs::QueryStatus::kOk) continue;
+    t_with += seconds[with][i];
+    t_without += seconds[without][i];
+    ++n;
+  }
+  std::printf("the rescue's cost to the %d queries whose prior alone ends ok: default %.3f s per query, no-rescue "
+              "%.3f s: ratio %.3f (target <= 1.05)\n",
+              n, t_with / std::max(n, 1), t_without / std::max(n, 1), t_with / std::max(t_without, 1e-12));
+}
+
 std::vector<std::string> Split(const std::string& text) {
   std::vector<std::string> out;
   std::stringstream s(text);
@@ -193,6 +268,19 @@ int main(int argc, char** argv) {
                "the default without its photometric fallback and without its low-confidence verification");
   app.add_flag("--particles", particle_sweep, "Also the default with 2, 4, 8 and 16 particles");
   app.add_flag("--flat", uniform_uncertainty, "Localize against the map without its baked uncertainty");
+  bool no_index = false, without_priors = false;
+  int top_k = 0;
+  std::string index_source = "renders";
+  app.add_option("--index-source", index_source,
+                 "The retrieval index's images: renders (of the map at the training poses) or photos (the "
+                 "training photos: renders of the clean scene)")
+      ->check(CLI::IsMember({"renders", "photos"}))
+      ->capture_default_str();
+  app.add_option("--retrieval-top-k", top_k, "Retrieved views per retrieval (0: each configuration's own)")
+      ->check(CLI::Range(0, 64));
+  app.add_flag("--no-index", no_index, "Bake the map without its retrieval index (no retrieval, no rescue)");
+  app.add_flag("--without-priors", without_priors,
+               "Also each configuration with no prior: poses from the retrieval index's nearest views only");
   app.add_option("--max-queries", max_queries, "Use only the first N query views (0: all)");
   std::string views_text;
   app.add_option("--views", views_text, "Use only these query views (comma-separated indices, e.g. 17,18,19)");
@@ -236,6 +324,7 @@ int main(int argc, char** argv) {
   if (!scaffold)
     std::printf("bake: %zu views at %d px (output %s), %.1f s%s\n", views.size(), bake.width, bake.output.c_str(),
                 Seconds(t0), uniform_uncertainty ? " (not used: --flat)" : "");
+  if (!no_index) AddRetrievalIndex(scene, scene_options, index_source, &map);
   const ugs::Localizer localizer(map);
 
   // The prior error distribution.
@@ -298,6 +387,23 @@ int main(int argc, char** argv) {
 
   std::vector<Variant> variants;
   for (const std::string& name : Split(configs)) variants.push_back({name, ugs::NamedLocalizeConfig(name)});
+  const auto has_variant = [&](const std::string& label) {
+    return std::any_of(variants.begin(), variants.end(), [&](const Variant& v) { return v.label == label; });
+  };
+  if (!no_index && has_variant("default")) {
+    // What the rescue of failed priors costs the queries that need none.
+    ugs::LocalizeOptions no_rescue = ugs::NamedLocalizeConfig("default");
+    no_rescue.retrieve_when_prior_fails = false;
+    variants.push_back({"no-rescue", no_rescue});
+  }
+  if (without_priors) {
+    if (no_index) {
+      std::fprintf(stderr, "--without-priors needs the retrieval index (drop --no-index)\n");
+      return 2;
+    }
+    for (const std::string& name : Split(configs))
+      variants.push_back({name + ":no-prior", ugs::NamedLocalizeConfig(name), true});
+  }
   if (ablation) {
     // On top of the default (ugs/localize/localize_options.h), the
     // uncertainty-guided PnP at the paper's beta.
@@ -331,17 +437,25 @@ int main(int argc, char** argv) {
   }
 
   std::vector<std::pair<std::string, ugs::EvalReport>> reports;
+  std::vector<ugs::ResultSet> all_results;  // per variant, for the retrieval summary
+  std::vector<std::vector<double>> query_seconds;  // per variant, per query
   std::printf("\n%zu queries (%zu views x %d draws), %d threads\n", queries.size(), view_indices.size(), draws,
               threads);
   for (Variant& variant : variants) {
     variant.options.seed = seed;
     variant.options.num_threads = threads;
+    if (top_k > 0) variant.options.retrieval_top_k = top_k;
     ugs::ResultSet results;
     results.config = variant.label;
     const auto start = Clock::now();
     std::vector<std::pair<std::string, std::vector<double>>> stage_ms;
+    std::vector<double> seconds;
     for (std::size_t i = 0; i < queries.size(); ++i) {
-      const ugs::LocalizeResult r = localizer.Refine(queries[i].photo, camera, queries[i].priors, variant.options);
+      const auto query_start = Clock::now();
+      const ugs::LocalizeResult r = localizer.Refine(
+          queries[i].photo, camera, variant.without_prior ? std::vector<ugs::Rigid3d>{} : queries[i].priors,
+          variant.options);
+      seconds.push_back(Seconds(query_start));
       results.results.push_back(ugs::ToQueryResult(queries[i].name, r));
       for (const ugs::StageTime& s : r.stage_times) {
         auto it = std::find_if(stage_ms.begin(), stage_ms.end(), [&](const auto& e) { return e.first == s.stage; });
@@ -360,6 +474,8 @@ int main(int argc, char** argv) {
     }
     std::printf("\n");
     reports.emplace_back(variant.label, ugs::Evaluate(query_set, results));
+    all_results.push_back(results);
+    query_seconds.push_back(std::move(seconds));
     if (verbose) {
       std::printf("%s", ugs::FormatEvalTable(reports.back().second).c_str());
       for (const ugs::QueryResult& r : results.results)
@@ -368,6 +484,7 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("\n%s\n", ugs::FormatSideBySide(reports).c_str());
+  if (!no_index) PrintRetrievalSummary(variants, all_results, query_seconds);
   if (scaffold && !variants.empty()) {
     // The same queries with the first configuration against the map
     // exported to explicit Gaussians at each query's pose.

@@ -107,6 +107,10 @@ struct Fixture {
     for (QueryResult& r : results.results) r.pose_source = PoseSource::kPnp;
     results.results[2].pose_source = PoseSource::kPhotometric;
     results.results[3].pose_source = PoseSource::kPrior;
+    // q5 was refined from a retrieval view, its pose left unsolved.
+    results.results[4].pose_source = PoseSource::kRetrieval;
+    results.results[4].retrieved_view = "views/12.png";
+    results.results[1].retrieved_view = "views/3.png";
   }
 };
 
@@ -143,9 +147,12 @@ TEST(PoseEvalTest, MediansAndRecallsWithMissingAndFailedResults) {
   EXPECT_EQ(c.low_confidence, 1u);
   EXPECT_EQ(c.failed, 1u);
   EXPECT_EQ(c.with_prior, 6u);
-  EXPECT_EQ(c.from_pnp, 4u);  // the unmatched "ghost" is not counted
+  EXPECT_EQ(c.from_pnp, 3u);  // the unmatched "ghost" is not counted
   EXPECT_EQ(c.from_photometric, 1u);
   EXPECT_EQ(c.from_prior, 1u);
+  EXPECT_EQ(c.from_retrieval, 1u);
+  EXPECT_EQ(c.from_retrieved_view, 2u);
+  EXPECT_EQ(c.ok_from_retrieved_view, 2u);
 
   // Translations 0.5, 3, 8, 1 (failed: its pose counts), inf (missing), 20 cm:
   // sorted 0.5 1 3 8 20 inf, median (3 + 8) / 2.
@@ -220,6 +227,10 @@ TEST(PoseEvalTest, TableAndJson) {
   EXPECT_EQ(json["counts"]["results_missing"], 1);
   EXPECT_EQ(json["counts"]["pose_source"]["photometric"], 1);
   EXPECT_NE(table.find("1 photometric"), std::string::npos) << table;
+  EXPECT_EQ(json["counts"]["pose_source"]["retrieval"], 1);
+  EXPECT_EQ(json["counts"]["from_retrieved_view"], 2);
+  EXPECT_NE(table.find("1 retrieval"), std::string::npos) << table;
+  EXPECT_NE(table.find("2 refined from a retrieved view (2 ok)"), std::string::npos) << table;
   EXPECT_NEAR(json["refined"]["median_translation_m"].get<double>(), 0.055, 1e-12);
   EXPECT_EQ(json["refined"]["recall"][0]["label"], "10cm/5deg");
   EXPECT_DOUBLE_EQ(json["refined"]["recall"][0]["recall"].get<double>(), 0.5);

@@ -256,6 +256,14 @@ TEST_F(UgsLocCli, BadInputIsAOneLineErrorNamingTheProblem) {
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("--photometric"), std::string::npos) << run.err;
 
+  for (const std::string bad : {" --retrieval sometimes", " --retrieval-top-k -2"}) {
+    run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " + Path("r.json") +
+                     bad,
+                 *work_);
+    EXPECT_EQ(run.exit_code, 1) << bad;
+    EXPECT_NE(run.err.find(bad.substr(1, bad.find(' ', 1) - 1)), std::string::npos) << run.err;
+  }
+
   run = RunLoc("--map " + Path("scene/map.ply") + " --queries " + Path("queries.json") + " --out " + Path("r.json") +
                    " --config fastest",
                *work_);

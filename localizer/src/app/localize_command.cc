@@ -38,6 +38,11 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   app->add_option("--photometric", o->photometric,
                   "Photometric fallback where matching falls short: config (the config's choice), on, off")
       ->capture_default_str();
+  app->add_option("--retrieval", o->retrieval,
+                  "The map's retrieval index (docs/retrieval.md): config (the config's choice), on (queries without "
+                  "a prior, and priors that end without ok, retried from the nearest views), off (neither)")
+      ->capture_default_str();
+  app->add_option("--retrieval-top-k", o->retrieval_top_k, "Retrieved views per query (0: the config's, 5)");
   app->add_option("--appearance", o->appearance,
                   "Map each render to the photo's exposure and white balance before: config (the config's "
                   "choice), none, match (matching), score (the SSIM score), both")
@@ -111,6 +116,8 @@ std::string ConfigLabel(const LocalizeCommandOptions& o) {
   if (o.iterations > 0) label += " iterations=" + std::to_string(o.iterations);
   if (o.uncertainty != "paper") label += " uncertainty=" + o.uncertainty;
   if (o.photometric != "config") label += " photometric=" + o.photometric;
+  if (o.retrieval != "config") label += " retrieval=" + o.retrieval;
+  if (o.retrieval_top_k > 0) label += " retrieval-top-k=" + std::to_string(o.retrieval_top_k);
   if (o.appearance != "config") label += " appearance=" + o.appearance;
   if (o.appearance_embedding != "config") label += " appearance-embedding=" + o.appearance_embedding;
   if (o.beta >= 0) {
@@ -144,6 +151,14 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   if (o.no_uncertainty_weights) DisableUncertaintyWeights(&options);
   if (o.no_monte_carlo) DisableMonteCarloRefinement(&options);
   if (o.no_verify) options.verify_low_confidence = false;
+  if (o.retrieval == "on" || o.retrieval == "off") {
+    options.retrieve_without_prior = options.retrieve_when_prior_fails = o.retrieval == "on";
+  } else if (o.retrieval != "config") {
+    throw std::invalid_argument("--retrieval must be config, on or off, got \"" + o.retrieval + "\"");
+  }
+  if (o.retrieval_top_k < 0)
+    throw std::invalid_argument("--retrieval-top-k must be >= 0, got " + std::to_string(o.retrieval_top_k));
+  if (o.retrieval_top_k > 0) options.retrieval_top_k = o.retrieval_top_k;
   ScaleDistancesToMapUnits(o.units_per_metre, &options);
   if (std::string e = options.Validate(); !e.empty()) throw std::invalid_argument(e);
   FeatureOptions features;

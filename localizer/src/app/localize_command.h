@@ -23,6 +23,9 @@ struct LocalizeCommandOptions {
   std::string feature = "rootsift";
   std::string uncertainty = "paper";
   std::string photometric = "config";  // config, on or off
+  // config, on (queries without a prior and failed priors), off (neither)
+  std::string retrieval = "config";
+  int retrieval_top_k = 0;  // 0: the config's
   std::string appearance = "config";   // config, none, match, score or both
   std::string appearance_embedding = "config";  // config, mean or best-at-prior
   double beta = -1;                     // the UPnP's beta; < 0: the config's

@@ -76,8 +76,12 @@ std::string CountsLine(const EvalCounts& c) {
   text << c.queries << " queries (" << c.with_ground_truth << " with ground truth), " << c.results << " results: "
        << c.ok << " ok, " << c.low_confidence << " low_confidence, " << c.failed << " failed; " << c.results_missing
        << " queries without a result";
-  if (c.from_photometric > 0) text << "; poses: " << c.from_pnp << " pnp, " << c.from_photometric << " photometric, "
-                                   << c.from_prior << " prior";
+  if (c.from_photometric > 0 || c.from_retrieval > 0) {
+    text << "; poses: " << c.from_pnp << " pnp, " << c.from_photometric << " photometric, " << c.from_prior << " prior";
+    if (c.from_retrieval > 0) text << ", " << c.from_retrieval << " retrieval";
+  }
+  if (c.from_retrieved_view > 0)
+    text << "; " << c.from_retrieved_view << " refined from a retrieved view (" << c.ok_from_retrieved_view << " ok)";
   if (c.results_unmatched > 0) text << ", " << c.results_unmatched << " results naming no query";
   return text.str();
 }
@@ -161,7 +165,13 @@ OrderedJson ReportJson(const EvalReport& report) {
             {"ok", c.ok},
             {"low_confidence", c.low_confidence},
             {"failed", c.failed},
-            {"pose_source", {{"pnp", c.from_pnp}, {"photometric", c.from_photometric}, {"prior", c.from_prior}}},
+            {"pose_source",
+             {{"pnp", c.from_pnp},
+              {"photometric", c.from_photometric},
+              {"prior", c.from_prior},
+              {"retrieval", c.from_retrieval}}},
+            {"from_retrieved_view", c.from_retrieved_view},
+            {"ok_from_retrieved_view", c.ok_from_retrieved_view},
             {"with_prior", c.with_prior}}},
           {"refined", StatsJson(report.refined, report.thresholds)},
           {"prior", StatsJson(report.prior, report.thresholds)},

@@ -165,6 +165,11 @@ EvalReport Evaluate(const QuerySet& queries, const ResultSet& results, const std
       counts.from_pnp += result.pose_source == PoseSource::kPnp;
       counts.from_photometric += result.pose_source == PoseSource::kPhotometric;
       counts.from_prior += result.pose_source == PoseSource::kPrior;
+      counts.from_retrieval += result.pose_source == PoseSource::kRetrieval;
+      if (!result.retrieved_view.empty()) {
+        ++counts.from_retrieved_view;
+        counts.ok_from_retrieved_view += result.status == QueryStatus::kOk;
+      }
       if (row.has_ground_truth) row.error = ComputePoseError(result.cam_from_world, *query.ground_truth);
     } else {
       ++counts.results_missing;

@@ -75,7 +75,10 @@ struct EvalCounts {
   std::size_t results_unmatched = 0;  // results whose name is no query's
   std::size_t ok = 0, low_confidence = 0, failed = 0;  // over matched results
   // Where the matched results' poses came from (R.json pose_source).
-  std::size_t from_pnp = 0, from_photometric = 0, from_prior = 0;
+  std::size_t from_pnp = 0, from_photometric = 0, from_prior = 0, from_retrieval = 0;
+  // Matched results refined from a retrieval view (R.json retrieved_view),
+  // whatever their pose_source; and of them, the ok ones.
+  std::size_t from_retrieved_view = 0, ok_from_retrieved_view = 0;
   std::size_t with_prior = 0;         // queries with ground truth and >= 1 prior
 };
 
