@@ -21,9 +21,13 @@ add_library(ugs_mapper
   src/synth_layout.cc
   src/synth_scene.cc
   src/synth_trajectory.cc
-  src/synth_writer.cc)
+  src/synth_writer.cc
+  src/uncertainty_colours.cc)
 target_include_directories(ugs_mapper PUBLIC include PRIVATE src)
 target_link_libraries(ugs_mapper PUBLIC ugs_formats ugs_render ugs_retrieval ugs_gradients PRIVATE nlohmann_json::nlohmann_json TBB::tbb)
+# OpenCV: the viridis table and the colour bar's labels (uncertainty_colours.cc).
+target_link_libraries(ugs_mapper PRIVATE ${OpenCV_LIBS})
+target_include_directories(ugs_mapper SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 # The distiller drives the decoder with its intermediates (scaffold_decode.h),
 # and its offsets must round as the decoder's means do (no FMA contraction).
 target_link_libraries(ugs_mapper PRIVATE ugs_render_internal)

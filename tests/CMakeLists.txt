@@ -52,7 +52,8 @@ ugs_test_executable(gradients_tests
           gradients/scaffold_fisher_test.cc
   LINK ugs_gradients ugs_render_internal ugs_render_test_support TBB::tbb)
 ugs_test_executable(mapper_tests
-  SOURCES mapper/bake_test.cc mapper/cli_test.cc mapper/image_compare_test.cc mapper/inspect_test.cc
+  SOURCES mapper/bake_test.cc mapper/cli_test.cc mapper/export_uncertainty_test.cc mapper/image_compare_test.cc
+          mapper/inspect_test.cc
           mapper/render_command_test.cc mapper/scaffold_distill_test.cc mapper/scaffold_map_test.cc
           mapper/synth_scene_test.cc
           mapper/uncertainty_evidence_test.cc

@@ -179,6 +179,12 @@ std::string ExportOptions::Validate() const {
   if (!(near_plane > 0) || !std::isfinite(near_plane)) return "--near must be > 0, got " + std::to_string(near_plane);
   if (num_threads < 0) return "--threads must be >= 0, got " + std::to_string(num_threads);
   if (scaffold_iteration < -1) return "--iteration must be an iteration number, got " + std::to_string(scaffold_iteration);
+  if (color_by != "map" && color_by != "uncertainty")
+    return "--color-by must be map or uncertainty, got \"" + color_by + "\"";
+  if (color_by == "uncertainty" && sh_degree > 0)
+    return "--sh-degree " + std::to_string(sh_degree) + " and --color-by uncertainty exclude each other (its colours are "
+           "flat: SH degree 0)";
+  if (std::string e = colours.Validate(); !e.empty()) return e;
   return "";
 }
 
@@ -204,11 +210,28 @@ ExportReport Export(const ExportOptions& options, const std::function<void(int, 
   const UncertaintyMap map = ReadMapSource(options.map_path, source_options);
   report.model = SplatModelKindName(KindOf(map.model));
   report.num_elements = NumElements(map.model);
+  const bool by_uncertainty = options.color_by == "uncertainty";
+  if (by_uncertainty && map.uncertainty.empty()) {
+    throw std::invalid_argument(options.map_path +
+                                ": the map holds no baked uncertainty to colour by (bake it first: ugs-map bake)");
+  }
 
   GaussianCloud cloud;
+  // Per exported Gaussian, the map element it comes from (--color-by).
+  std::vector<float> uncertainty, information;
+  const auto gather = [&](const auto& element_of, std::size_t n) {
+    if (!by_uncertainty) return;
+    uncertainty.resize(n);
+    information.resize(map.information.empty() ? 0 : n);
+    for (std::size_t i = 0; i < n; ++i) {
+      uncertainty[i] = map.uncertainty[element_of(i)];
+      if (!map.information.empty()) information[i] = map.information[element_of(i)];
+    }
+  };
   if (const auto* explicit_cloud = std::get_if<GaussianCloud>(&map.model)) {
     if (!views.empty()) report.notes.push_back("explicit Gaussians are written as they are; the cameras are not used");
     cloud = *explicit_cloud;
+    gather([](std::size_t i) { return i; }, cloud.size());
   } else {
     const ScaffoldGsModel& model = std::get<ScaffoldGsModel>(map.model);
     if (views.empty())
@@ -223,21 +246,32 @@ ExportReport Export(const ExportOptions& options, const std::function<void(int, 
         ViewGaussians view;
         view.Update(map.model, views[0].camera.WithoutDistortion(), views[0].cam_from_world, decode);
         cloud = view.cloud();
+        gather([&](std::size_t i) { return view.element(i); }, cloud.size());
         report.mean_views_per_gaussian = 1;
         if (!views[0].camera.distortion.IsZero())
           report.notes.push_back("the camera's distortion is ignored: decoded for the undistorted camera");
       } else {
         MergedScaffoldExport merged = MergeScaffoldViews(model, views, options.sh_degree, decode, progress);
         cloud = std::move(merged.cloud);
+        gather([&](std::size_t i) { return merged.element_index[i]; }, cloud.size());
         report.mean_views_per_gaussian = merged.mean_views_per_gaussian;
         report.colour_fit_rms = merged.colour_fit_rms;
       }
     });
     report.num_views = int(views.size());
   }
+  if (by_uncertainty) {
+    std::vector<float> rgb;
+    report.colour_scale = ColourByUncertainty(uncertainty, information, options.colours, &rgb);
+    // Flat colours: SH degree 0, DC = (rgb - 0.5) / C0 (3DGS's colour).
+    cloud.sh_degree = 0;
+    cloud.sh.resize(3 * cloud.size());
+    for (std::size_t k = 0; k < rgb.size(); ++k) cloud.sh[k] = float((rgb[k] - 0.5) / kShC0);
+  }
   report.sh_degree = cloud.sh_degree;
   report.num_gaussians = cloud.size();
   WriteInriaPly(options.output_path, cloud);
+  if (report.colour_scale) WriteUncertaintyColourScale(options.output_path, *report.colour_scale);
   report.file_bytes = std::filesystem::file_size(options.output_path);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
@@ -257,7 +291,17 @@ std::string DescribeExportReport(const ExportOptions& options, const ExportRepor
                   report.num_gaussians, report.sh_degree, report.seconds, options.output_path.c_str(),
                   report.file_bytes / 1e6);
   }
-  return text;
+  std::string out = text;
+  if (const auto& s = report.colour_scale) {
+    std::snprintf(text, sizeof(text),
+                  "; coloured by uncertainty (%s, %.3g to %.3g; %zu below, %zu above, %zu unconstrained in red), "
+                  "scale in %s and %s",
+                  s->colour_map.c_str(), std::pow(10.0, s->log10_min), std::pow(10.0, s->log10_max), s->num_below,
+                  s->num_above, s->num_unconstrained, UncertaintyScaleJsonPath(options.output_path).c_str(),
+                  UncertaintyScalePngPath(options.output_path).c_str());
+    out += text;
+  }
+  return out;
 }
 
 }  // namespace ugs

@@ -112,6 +112,17 @@ int main(int argc, char** argv) {
   export_command->add_option("--sh-degree", export_options.sh_degree, "Merged exports: SH degree fitted (0..3)");
   export_command->add_option("--near", export_options.near_plane, "Decoder prefilter near plane");
   export_command->add_option("--threads", export_options.num_threads, "Threads (0: all cores)");
+  export_command->add_option("--color-by", export_options.color_by,
+                             "map (its own colours) or uncertainty (the baked uncertainty on viridis, unconstrained "
+                             "Gaussians red; the scale beside the PLY as .scale.json and .scale.png)")
+      ->capture_default_str();
+  export_command->add_option("--color-percentile-low", export_options.colours.low_percentile,
+                             "--color-by uncertainty: the colour map's low end, a percentile of the constrained "
+                             "Gaussians' log uncertainty")
+      ->capture_default_str();
+  export_command->add_option("--color-percentile-high", export_options.colours.high_percentile,
+                             "--color-by uncertainty: the colour map's high end, a percentile")
+      ->capture_default_str();
 
   ugs::BakeOptions bake_options;
   CLI::App* bake =

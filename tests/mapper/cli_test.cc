@@ -370,6 +370,9 @@ TEST_F(CliTest, BrokenScaffoldFoldersFailWithOneLineNamingTheFile) {
       {UgsMap(), "inspect '" + Work().string() + "'", "not a Scaffold-GS output folder"},
       {UgsMap(), "export --map '" + ScaffoldFixture("default").string() + "' --out '" + (Work() / "e.ply").string() + "'",
        "--camera"},
+      {UgsMap(), "export --map '" + ScaffoldFixture("default").string() + "' --color-by heat --out '" +
+                     (Work() / "e.ply").string() + "'",
+       "heat"},
   };
   for (const Case& c : cases) {
     const RunResult result = RunProgram(c.program, c.args, Work());

@@ -11,16 +11,21 @@
 //   squares to the decoded colours of those views (as a function of the
 //   viewing direction, the way 3DGS evaluates SH).
 // An explicit map is written as it is (a format conversion).
+// --color-by uncertainty colours every exported Gaussian by its baked
+// uncertainty instead (ugs/mapper/uncertainty_colours.h; SH degree 0, so
+// viewers show the colour from every side), the scale written beside.
 #pragma once
 
 #include <cstddef>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "ugs/formats/gaussians.h"
 #include "ugs/formats/camera_set.h"
 #include "ugs/formats/scaffold_gs.h"
+#include "ugs/mapper/uncertainty_colours.h"
 #include "ugs/render/scaffold_decoder.h"
 
 namespace ugs {
@@ -34,6 +39,10 @@ struct ExportOptions {
   int sh_degree = 0;            // merged exports: the SH degree fitted (0..3)
   double near_plane = 0.01;     // the decoder's prefilter (the renderer's default)
   int num_threads = 0;          // 0: TBB's default
+  // "map": the map's own colours; "uncertainty": the baked uncertainty's
+  // (a baked map only).
+  std::string color_by = "map";
+  UncertaintyColourOptions colours;
 
   // Empty when valid; otherwise a sentence naming the option and value.
   std::string Validate() const;
@@ -52,6 +61,7 @@ struct ExportReport {
   double seconds = 0;
   std::size_t file_bytes = 0;
   std::vector<std::string> notes;
+  std::optional<UncertaintyColourScale> colour_scale;  // --color-by uncertainty
 };
 
 // The merge over views of a Scaffold-GS model (the --cameras export),
