@@ -201,25 +201,20 @@ ugs::UncertaintyMap TrainedScaffoldMap(const ugs::SynthScene& scene, const ugs::
   return map;
 }
 
-// Per variant, how many final poses descend from a retrieved view; and the
-// rescue's cost to the queries that need none: the default's time against
-// no-rescue's on the queries no-rescue ends ok.
-void PrintRetrievalSummary(const std::vector<Variant>& variants, const std::vector<ugs::ResultSet>& results,
+// Per variant, how many final poses descend from a retrieved view (the
+// eval's counts); and the rescue's cost to the queries that need none: the
+// default's time against no-rescue's on the queries no-rescue ends ok.
+void PrintRetrievalSummary(const std::vector<std::pair<std::string, ugs::EvalReport>>& reports,
+                           const std::vector<ugs::ResultSet>& results,
                            const std::vector<std::vector<double>>& seconds) {
   std::printf("poses from a retrieved view:");
-  for (std::size_t v = 0; v < variants.size(); ++v) {
-    int from_retrieval = 0, ok_from_retrieval = 0;
-    for (const ugs::QueryResult& r : results[v].results)
-      if (!r.retrieved_view.empty()) {
-        ++from_retrieval;
-        ok_from_retrieval += r.status == ugs::QueryStatus::kOk;
-      }
-    std::printf(" %s %d (%d ok)", variants[v].label.c_str(), from_retrieval, ok_from_retrieval);
-  }
+  for (const auto& [label, report] : reports)
+    std::printf(" %s %zu (%zu ok)", label.c_str(), report.counts.from_retrieved_view,
+                report.counts.ok_from_retrieved_view);
   std::printf("\n");
   const auto find = [&](const std::string& label) -> int {
-    for (std::size_t v = 0; v < variants.size(); ++v)
-      if (variants[v].label == label) return int(v);
+    for (std::size_t v = 0; v < reports.size(); ++v)
+      if (reports[v].first == label) return int(v);
     return -1;
   };
   const int with = find("default"), without = find("no-rescue");
@@ -437,7 +432,7 @@ int main(int argc, char** argv) {
   }
 
   std::vector<std::pair<std::string, ugs::EvalReport>> reports;
-  std::vector<ugs::ResultSet> all_results;  // per variant, for the retrieval summary
+  std::vector<ugs::ResultSet> all_results;  // per variant, for the rescue's cost
   std::vector<std::vector<double>> query_seconds;  // per variant, per query
   std::printf("\n%zu queries (%zu views x %d draws), %d threads\n", queries.size(), view_indices.size(), draws,
               threads);
@@ -484,7 +479,7 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("\n%s\n", ugs::FormatSideBySide(reports).c_str());
-  if (!no_index) PrintRetrievalSummary(variants, all_results, query_seconds);
+  if (!no_index) PrintRetrievalSummary(reports, all_results, query_seconds);
   if (scaffold && !variants.empty()) {
     // The same queries with the first configuration against the map
     // exported to explicit Gaussians at each query's pose.
