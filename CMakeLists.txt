@@ -5,6 +5,9 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# The installed shared libraries (cmake/UgsPackage.cmake) and the Python
+# module are linked from the same static archives the programs and tests use.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
@@ -12,6 +15,7 @@ endif()
 option(UGS_NATIVE "Compile for this machine's CPU (-march=native)" ON)
 option(UGS_BUILD_TESTS "Build the tests" ON)
 option(UGS_BUILD_TOOLS "Build the tools/ bench commands" ON)
+option(UGS_BUILD_PYTHON "Build the Python module (pybind11; localizer/python)" ON)
 # The sanitizer suite (.ci/run builds it in a second directory): e.g.
 # "address,undefined" or "thread". Every target, the libraries from Debian
 # excepted, is instrumented; undefined behaviour stops the program.
@@ -38,6 +42,16 @@ endif()
 if(UGS_NATIVE)
   add_compile_options(-march=native)
 endif()
+# One Eigen layout whatever the instruction set: a fixed-size Eigen member
+# (Rigid3d's quaternion, a 6x6 covariance) is aligned to the largest packet
+# the compiler may use, 16 bytes with SSE and 64 with AVX-512, so code built
+# with -march=native and a program built without it would disagree on
+# sizeof(Rigid3d). The installed package carries the same definition
+# (cmake/UgsPackage.cmake), so that embedders agree with the libraries.
+# Both bounds: EIGEN_MAX_ALIGN_BYTES alone only caps the static alignment,
+# which stays the instruction set's own.
+set(UGS_EIGEN_ABI_DEFINITION EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
+add_compile_definitions(${UGS_EIGEN_ABI_DEFINITION})
 if(UGS_SANITIZE)
   add_compile_options(-fsanitize=${UGS_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${UGS_SANITIZE})
@@ -98,6 +112,11 @@ add_subdirectory(mapper)
 if(UGS_BUILD_TOOLS OR UGS_BUILD_TESTS)
   add_subdirectory(tools)
 endif()
+if(UGS_BUILD_PYTHON)
+  add_subdirectory(localizer/python)
+endif()
+# The install rules and the exported package (find_package(ugs)).
+include(cmake/UgsPackage.cmake)
 if(UGS_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

@@ -5,6 +5,9 @@
 add_library(ugs_formats_splats
   src/gaussians.cc src/ply_compressed.cc src/ply_header.cc src/ply_inria.cc src/scaffold_gs.cc src/splat_io.cc src/splat_model.cc src/spz.cc)
 target_include_directories(ugs_formats_splats PUBLIC include PRIVATE src)
+# ugs/version.h, generated: every library and program sees it.
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version.h.in ${PROJECT_BINARY_DIR}/generated/include/ugs/version.h @ONLY)
+target_include_directories(ugs_formats_splats PUBLIC ${PROJECT_BINARY_DIR}/generated/include)
 # zstd: .spz version 4 stores its streams as zstd frames (gzip before).
 find_package(zstd CONFIG REQUIRED)
 target_link_libraries(ugs_formats_splats PRIVATE ZLIB::ZLIB zstd::libzstd_shared nlohmann_json::nlohmann_json)

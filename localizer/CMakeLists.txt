@@ -41,7 +41,7 @@ ugs_localizer_module(ugs_eval
 # ugs_localizer: lifting, particle refinement, the Localizer API.
 ugs_localizer_module(ugs_localizer
   SOURCES src/localize/appearance.cc src/localize/correspondences.cc src/localize/lifting.cc
-          src/localize/localize_options.cc src/localize/localizer.cc src/localize/opencv_threads.cc
+          src/localize/localize_options.cc src/localize/localize_query.cc src/localize/localizer.cc src/localize/opencv_threads.cc
           src/localize/particle_run.cc src/localize/particles.cc src/localize/photometric_alignment.cc
           src/localize/query_level.cc src/localize/refinement.cc src/localize/renderer_pool.cc
           src/localize/ssim.cc src/localize/verification.cc
@@ -50,4 +50,3 @@ ugs_localizer_module(ugs_localizer
 add_executable(ugs-loc src/app/eval_command.cc src/app/localize_command.cc src/app/main.cc)
 target_link_libraries(ugs-loc PRIVATE ugs_localizer ugs_eval ugs_commands ugs_render ugs_formats CLI11::CLI11
                                       nlohmann_json::nlohmann_json)
-target_compile_definitions(ugs-loc PRIVATE UGS_VERSION="${PROJECT_VERSION}")

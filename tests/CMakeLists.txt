@@ -100,3 +100,25 @@ ugs_test_executable(triangulation_tests
 # built: tools/check_source_lists.py names it).
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME SourceLists.EveryCppFileIsListed COMMAND Python3::Interpreter ${CMAKE_SOURCE_DIR}/tools/check_source_lists.py)
+
+# The installed package and the Python module, on a small built-in scene
+# made once (the package_scene fixture). Not under a sanitizer: an embedder's
+# program and the Python interpreter are not instrumented.
+if(NOT UGS_SANITIZE)
+  set(package_scene ${CMAKE_CURRENT_BINARY_DIR}/package_scene)
+  add_test(NAME package_scene
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/make_scene.sh $<TARGET_FILE:ugs-map>
+                   $<TARGET_FILE:ugs-loc> $<TARGET_FILE:ugs-make-queries> ${package_scene})
+  set_tests_properties(package_scene PROPERTIES FIXTURES_SETUP package_scene TIMEOUT 600)
+  add_test(NAME package_install
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/package_install ${package_scene} ${PROJECT_VERSION}
+                   "$<$<BOOL:${UGS_BUILD_PYTHON}>:${UGS_PYTHON_EXECUTABLE}>")
+  set_tests_properties(package_install PROPERTIES FIXTURES_REQUIRED package_scene TIMEOUT 900)
+  if(UGS_BUILD_PYTHON)
+    add_test(NAME python_module
+             COMMAND ${UGS_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+    set_tests_properties(python_module PROPERTIES FIXTURES_REQUIRED package_scene TIMEOUT 900
+                         ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;UGS_TEST_SCENE=${package_scene}")
+  endif()
+endif()

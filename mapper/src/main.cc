@@ -18,6 +18,7 @@
 #include "ugs/training/train_command.h"
 #include "ugs/mapper/synth_scene.h"
 #include "ugs/commands/render_command.h"
+#include "ugs/version.h"
 
 namespace {
 
@@ -213,6 +214,8 @@ int main(int argc, char** argv) {
   compare->add_option("a", compare_a, "First image (PNG/JPEG)")->required();
   compare->add_option("b", compare_b, "Second image (PNG/JPEG)")->required();
 
+  CLI::App* version = app.add_subcommand("version", "Print the version");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -223,6 +226,10 @@ int main(int argc, char** argv) {
 
   const std::string command = app.get_subcommands().front()->get_name();
   try {
+    if (*version) {
+      std::cout << "ugs-map " << UGS_VERSION_STRING << std::endl;
+      return 0;
+    }
     if (*synth) return RunSynth(synth_args);
     if (*render) return RunRender(render_options);
     if (*bake) {

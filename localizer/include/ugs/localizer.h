@@ -22,6 +22,7 @@
 #include "ugs/formats/image.h"
 #include "ugs/formats/map_file.h"
 #include "ugs/formats/pose.h"
+#include "ugs/formats/queries.h"
 #include "ugs/formats/results.h"
 #include "ugs/localize/localize_options.h"
 #include "ugs/match/matcher.h"
@@ -129,5 +130,13 @@ class Localizer {
   // propagate_const: a const Localizer sees a const Impl.
   std::experimental::propagate_const<std::unique_ptr<Impl>> impl_;
 };
+
+// One query of a Q.json (ugs/formats/queries.h): reads its photo and refines
+// its priors (none: from the map's retrieval index). A photo that cannot be
+// read fails the query, with the reader's message as the reason and the first
+// prior as the pose, rather than throwing: a loop over a query file goes on.
+// ugs-loc and the Python module's Localizer.localize both run this, so that
+// they give the same results. Throws like Refine for invalid options.
+LocalizeResult LocalizeQuery(const Localizer& localizer, const Query& query, const LocalizeOptions& options);
 
 }  // namespace ugs

@@ -8,7 +8,6 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "ugs/formats/image.h"
 #include "ugs/formats/queries.h"
 #include "ugs/formats/results.h"
 #include "ugs/localize/opencv_threads.h"
@@ -188,18 +187,8 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   nlohmann::json trace = {{"format", "ugs-trace"}, {"version", 1}, {"queries", nlohmann::json::array()}};
   for (std::size_t q = 0; q < queries.queries.size(); ++q) {
     const Query& query = queries.queries[q];
-    std::vector<Rigid3d> priors;
-    for (const PosePrior& p : query.priors) priors.push_back(p.cam_from_world);
-    LocalizeResult r;
-    try {
-      const Image image = ReadImage(query.image_path);
-      r = localizer.Refine(image, query.camera, priors, options);
-    } catch (const std::exception& e) {
-      // An unreadable image fails this query, not the run.
-      r.status = QueryStatus::kFailed;
-      r.reason = e.what();
-      if (!priors.empty()) r.cam_from_world = priors.front();
-    }
+    // An unreadable image fails this query, not the run.
+    const LocalizeResult r = LocalizeQuery(localizer, query, options);
     results.results.push_back(ToQueryResult(query.name, r));
     if (!o.trace_path.empty()) trace["queries"].push_back(TraceJson(query.name, r));
     ++counts[int(r.status)];

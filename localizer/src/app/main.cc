@@ -10,11 +10,11 @@
 #include "localize_command.h"
 #include "eval_command.h"
 #include "ugs/commands/render_command.h"
+#include "ugs/version.h"
 
 namespace {
 
-// Keep in step with project(... VERSION) in the top CMakeLists.txt.
-constexpr const char* kVersion = UGS_VERSION;
+constexpr const char* kVersion = UGS_VERSION_STRING;
 
 std::string OneLine(std::string text) {
   for (char& c : text)
