@@ -27,7 +27,7 @@ add_library(ugs_libzip INTERFACE)
 target_link_libraries(ugs_libzip INTERFACE PkgConfig::LIBZIP)
 
 add_library(ugs_formats_cameras
-  src/camera.cc src/camera_json.cc src/camera_set.cc src/colmap_model.cc src/image.cc src/json_util.cc
+  src/camera.cc src/camera_json.cc src/camera_set.cc src/colmap_model.cc src/image.cc src/inria_cameras.cc src/json_util.cc
   src/pose.cc src/queries.cc src/results.cc src/retrieval_index.cc src/split.cc src/transforms_json.cc)
 target_include_directories(ugs_formats_cameras PUBLIC include PRIVATE src)
 target_link_libraries(ugs_formats_cameras

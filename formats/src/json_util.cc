@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <stdexcept>
 
@@ -22,6 +23,22 @@ std::string Abbreviated(const nlohmann::json& value) {
 
 }  // namespace
 
+namespace {
+
+// The parser callback (it sees every value's depth as it is parsed) that
+// refuses nesting deeper than kMaxJsonDepth.
+template <typename Json>
+typename Json::parser_callback_t DepthLimit(const std::string& path) {
+  return [path](int depth, nlohmann::json::parse_event_t, Json&) {
+    if (depth > kMaxJsonDepth) {
+      throw FormatError(path, "json", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    }
+    return true;
+  };
+}
+
+}  // namespace
+
 template <typename Json>
 Json ParseFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -33,16 +50,8 @@ Json ParseFile(const std::string& path) {
                       std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
                           " bytes)");
   }
-  // The callback sees every value's depth as it is parsed.
-  const typename Json::parser_callback_t limit_depth = [&](int depth, nlohmann::json::parse_event_t,
-                                                           Json&) {
-    if (depth > kMaxJsonDepth) {
-      throw FormatError(path, "json", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
-    }
-    return true;
-  };
   try {
-    return Json::parse(in, limit_depth);
+    return Json::parse(in, DepthLimit<Json>(path));
   } catch (const nlohmann::json::exception& e) {  // syntax, or a number beyond double range
     throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
   }
@@ -52,6 +61,64 @@ template nlohmann::json ParseFile<nlohmann::json>(const std::string& path);
 template nlohmann::ordered_json ParseFile<nlohmann::ordered_json>(const std::string& path);
 
 nlohmann::json ReadFile(const std::string& path) { return ParseFile<nlohmann::json>(path); }
+
+namespace {
+constexpr const char* kNonFiniteTokens[] = {"-Infinity", "Infinity", "NaN"};
+}  // namespace
+
+bool IsNonFiniteToken(const nlohmann::json& value) {
+  if (!value.is_string()) return false;
+  const std::string& text = value.get_ref<const std::string&>();
+  for (const char* token : kNonFiniteTokens) {
+    if (text == token) return true;
+  }
+  return false;
+}
+
+nlohmann::json ReadPythonJsonFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FormatError(path, "file", "cannot be opened for reading");
+  std::error_code error;
+  const std::uintmax_t size = std::filesystem::file_size(path, error);
+  if (!error && size > kMaxJsonBytes) {
+    throw FormatError(path, "file",
+                      std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
+                          " bytes)");
+  }
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // Outside strings, quote the tokens; inside, copy (escapes included).
+  std::string quoted;
+  quoted.reserve(text.size());
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      quoted += c;
+      if (c == '\\' && i + 1 < text.size()) {
+        quoted += text[++i];
+      } else if (c == '"') {
+        in_string = false;
+      }
+      continue;
+    }
+    if (c == '"') in_string = true;
+    bool replaced = false;
+    for (const std::string token : kNonFiniteTokens) {
+      if (text.compare(i, token.size(), token) == 0) {
+        quoted += '"' + token + '"';
+        i += token.size() - 1;
+        replaced = true;
+        break;
+      }
+    }
+    if (!replaced) quoted += c;
+  }
+  try {
+    return nlohmann::json::parse(quoted, DepthLimit<nlohmann::json>(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
+  }
+}
 
 void WriteFile(const std::string& path, const nlohmann::json& value) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);

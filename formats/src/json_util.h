@@ -30,6 +30,14 @@ nlohmann::json ReadFile(const std::string& path);
 // The same for any nlohmann::basic_json (R.json keeps its keys' order).
 template <typename Json>
 Json ParseFile(const std::string& path);
+// ReadFile for files that Python's json module wrote: the bare tokens NaN,
+// Infinity and -Infinity it writes for non-finite floats (not JSON) become the
+// strings "NaN", "Infinity" and "-Infinity", so a reader can name the field
+// holding one (IsNonFiniteToken) instead of failing on the whole file.
+nlohmann::json ReadPythonJsonFile(const std::string& path);
+// True for the strings ReadPythonJsonFile puts in place of NaN / Infinity.
+bool IsNonFiniteToken(const nlohmann::json& value);
+
 // Writes with two-space indentation; FormatError if the file cannot be written.
 void WriteFile(const std::string& path, const nlohmann::json& value);
 
@@ -52,6 +60,8 @@ class Field {
   // Array element; FormatError if this is not an array or i is out of range.
   Field operator[](std::size_t i) const;
   std::size_t ArraySize() const;
+  // The value itself.
+  const nlohmann::json& value() const { return value_; }
 
   // A finite number.
   double Number() const;

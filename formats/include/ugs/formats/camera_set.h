@@ -39,7 +39,9 @@ void WriteTransformsJson(const std::string& path, const CameraSet& set);
 CameraSet ReadColmapModel(const std::string& folder);
 void WriteColmapModelText(const std::string& folder, const CameraSet& set);
 
-// Reads a transforms.json file or a COLMAP model folder, by what the path is.
+// Reads a transforms.json file, an INRIA trainer's cameras.json
+// (inria_cameras.h) or a COLMAP model folder, by what the path is; a folder
+// may also hold a transforms.json or a cameras.json.
 CameraSet ReadCameraSet(const std::string& path);
 
 // CAMERA.json: {"width", "height", "fx", "fy", "cx", "cy",
