@@ -30,9 +30,11 @@ ugs_test_executable(formats_splats_tests
   LINK ugs_formats_splats)
 ugs_test_executable(formats_cameras_tests
   SOURCES formats/cameras/camera_json_test.cc formats/cameras/camera_test.cc formats/cameras/colmap_model_test.cc
+          formats/cameras/distortion_models_test.cc
           formats/cameras/hostile_files_test.cc formats/cameras/image_test.cc formats/cameras/inria_cameras_test.cc formats/cameras/pose_test.cc formats/cameras/queries_test.cc
           formats/cameras/results_test.cc formats/cameras/split_test.cc formats/cameras/test_util.cc formats/cameras/transforms_json_test.cc
-  LINK ugs_formats_cameras nlohmann_json::nlohmann_json)
+  # OpenCV: the distortion models are checked against cv::projectPoints and cv::fisheye.
+  LINK ugs_formats_cameras nlohmann_json::nlohmann_json ${OpenCV_LIBS})
 ugs_test_executable(formats_map_tests
   SOURCES formats/map/map_errors_test.cc formats/map/map_field_test.cc formats/map/map_round_trip_test.cc
           formats/map/map_scaffold_test.cc formats/map/map_test_util.cc formats/map/map_vdb_fixture_test.cc

@@ -94,7 +94,8 @@ void PrintDistribution(const std::string& title, const ugs::ErrorStats& s) {
 }
 
 // Each query's photo undistorted by OpenCV (cv::undistort with the camera's
-// own k1 k2 p1 p2 k3 and intrinsics: an implementation independent of the
+// own coefficients (k1 k2 p1 p2 k3 k4 k5 k6, or cv::fisheye::undistortImage
+// with k1..k4 for a fisheye camera) and intrinsics: an implementation independent of the
 // localizer's), written as DIR/<stem>.png; the queries then name those, with
 // the camera's distortion removed. What a user who undistorts beforehand
 // hands the localizer.
@@ -106,9 +107,13 @@ void UndistortQueries(const std::string& folder, ugs::QuerySet* set) {
     const cv::Mat photo = cv::imread(query.image_path, cv::IMREAD_UNCHANGED);
     if (photo.empty()) throw std::invalid_argument(query.image_path + ": --undistort-to cannot read the photo");
     const cv::Matx33d k(c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);
-    const cv::Vec<double, 5> d(c.distortion.k1, c.distortion.k2, c.distortion.p1, c.distortion.p2, c.distortion.k3);
+    const ugs::Distortion& d = c.distortion;
     cv::Mat undistorted;
-    cv::undistort(photo, undistorted, k, d);
+    if (d.IsFisheye()) {
+      cv::fisheye::undistortImage(photo, undistorted, k, cv::Vec4d(d.k1, d.k2, d.k3, d.k4), k);
+    } else {
+      cv::undistort(photo, undistorted, k, cv::Vec<double, 8>(d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6));
+    }
     const std::string path = (fs::path(folder) / (fs::path(query.image_path).stem().string() + ".png")).string();
     if (!cv::imwrite(path, undistorted)) throw std::invalid_argument(path + ": cannot be written");
     query.image_path = fs::absolute(path).lexically_normal().string();

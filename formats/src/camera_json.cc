@@ -70,7 +70,7 @@ void WriteCameraJson(const std::string& path, const CameraJson& camera_json) {
       {"fy", camera.fy},
       {"cx", camera.cx},
       {"cy", camera.cy},
-      {"distortion", {d.k1, d.k2, d.p1, d.p2, d.k3}},
+      {"distortion", json_util::DistortionJson<nlohmann::json>(d)},
       {"cam_from_world", {{"qvec", {q[0], q[1], q[2], q[3]}}, {"tvec", {t[0], t[1], t[2]}}}},
   };
   json_util::WriteFile(path, document);

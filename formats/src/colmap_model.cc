@@ -34,15 +34,15 @@ struct CameraModel {
   bool supported;
 };
 
-// COLMAP's model ids. FULL_OPENCV is read when k4..k6 are zero (it is the
-// only COLMAP model with k3) and written for cameras with k3.
+// COLMAP's model ids. FULL_OPENCV (k3 and the rational k4..k6) is written
+// for cameras with any of those, OPENCV_FISHEYE for fisheye cameras.
 constexpr CameraModel kCameraModels[] = {
     {0, "SIMPLE_PINHOLE", 3, true},
     {1, "PINHOLE", 4, true},
     {2, "SIMPLE_RADIAL", 4, true},
     {3, "RADIAL", 5, true},
     {4, "OPENCV", 8, true},
-    {5, "OPENCV_FISHEYE", 8, false},
+    {5, "OPENCV_FISHEYE", 8, true},
     {6, "FULL_OPENCV", 12, true},
     {7, "FOV", 5, false},
     {8, "SIMPLE_RADIAL_FISHEYE", 4, false},
@@ -51,7 +51,7 @@ constexpr CameraModel kCameraModels[] = {
     {11, "RAD_TAN_THIN_PRISM_FISHEYE", 16, false},
 };
 constexpr const char* kSupportedModels =
-    "SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV with k4 = k5 = k6 = 0";
+    "SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, OPENCV_FISHEYE, FULL_OPENCV";
 
 const CameraModel* ModelById(int64_t id) {
   for (const CameraModel& model : kCameraModels) {
@@ -95,6 +95,16 @@ PinholeCamera ToPinhole(const CameraModel& model, uint64_t width, uint64_t heigh
     camera.cy = p[2];
     if (name != "SIMPLE_PINHOLE") d.k1 = p[3];
     if (name == "RADIAL") d.k2 = p[4];
+  } else if (name == "OPENCV_FISHEYE") {  // fx fy cx cy k1 k2 k3 k4
+    camera.fx = p[0];
+    camera.fy = p[1];
+    camera.cx = p[2];
+    camera.cy = p[3];
+    d.model = DistortionModel::kFisheye;
+    d.k1 = p[4];
+    d.k2 = p[5];
+    d.k3 = p[6];
+    d.k4 = p[7];
   } else {  // PINHOLE, OPENCV, FULL_OPENCV: fx fy cx cy k1 k2 p1 p2 k3 k4 k5 k6
     camera.fx = p[0];
     camera.fy = p[1];
@@ -108,12 +118,9 @@ PinholeCamera ToPinhole(const CameraModel& model, uint64_t width, uint64_t heigh
     }
     if (name == "FULL_OPENCV") {
       d.k3 = p[8];
-      if (p[9] != 0 || p[10] != 0 || p[11] != 0) {
-        throw FormatError(file, record,
-                          "FULL_OPENCV with rational terms k4, k5, k6 = " + std::to_string(p[9]) +
-                              ", " + std::to_string(p[10]) + ", " + std::to_string(p[11]) +
-                              " is not supported (they must be 0)");
-      }
+      d.k4 = p[9];
+      d.k5 = p[10];
+      d.k6 = p[11];
     }
   }
   camera.cx -= 0.5;
@@ -138,13 +145,16 @@ CameraRecord FromPinhole(const PinholeCamera& c) {
   const Distortion& d = c.distortion;
   const double cx = c.cx + 0.5, cy = c.cy + 0.5;
   if (d.IsZero()) return {ModelByName("PINHOLE"), c.width, c.height, {c.fx, c.fy, cx, cy}};
-  if (d.k3 == 0) {
+  if (d.IsFisheye()) {
+    return {ModelByName("OPENCV_FISHEYE"), c.width, c.height, {c.fx, c.fy, cx, cy, d.k1, d.k2, d.k3, d.k4}};
+  }
+  if (d.k3 == 0 && !d.IsRational()) {
     return {ModelByName("OPENCV"), c.width, c.height, {c.fx, c.fy, cx, cy, d.k1, d.k2, d.p1, d.p2}};
   }
   return {ModelByName("FULL_OPENCV"),
           c.width,
           c.height,
-          {c.fx, c.fy, cx, cy, d.k1, d.k2, d.p1, d.p2, d.k3, 0, 0, 0}};
+          {c.fx, c.fy, cx, cy, d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6}};
 }
 
 struct ColmapImage {

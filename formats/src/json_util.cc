@@ -209,16 +209,43 @@ Eigen::VectorXd Field::Vector(int n) const {
 
 Distortion ReadDistortion(const Field& field) {
   Distortion d;
-  double* const values[] = {&d.k1, &d.k2, &d.p1, &d.p2, &d.k3};
-  constexpr const char* kNames[] = {"k1", "k2", "p1", "p2", "k3"};
-  if (field.Has("k1") || field.Has("k2") || field.Has("p1") || field.Has("p2") || field.Has("k3")) {
-    for (int i = 0; i < 5; ++i) {
-      if (const auto value = field.Optional(kNames[i])) *values[i] = value->Number();
+  struct Coefficient {
+    const char* name;
+    double* value;
+    bool fisheye;  // one of the fisheye model's k1..k4
+  };
+  const Coefficient coefficients[] = {{"k1", &d.k1, true},  {"k2", &d.k2, true},  {"p1", &d.p1, false},
+                                      {"p2", &d.p2, false}, {"k3", &d.k3, true},  {"k4", &d.k4, true},
+                                      {"k5", &d.k5, false}, {"k6", &d.k6, false}};
+  bool is_object_form = field.Has("model");
+  for (const Coefficient& c : coefficients) is_object_form = is_object_form || field.Has(c.name);
+  if (is_object_form) {
+    if (const auto model = field.Optional("model")) {
+      const std::string name = model->String();
+      if (name == DistortionModelName(DistortionModel::kFisheye)) {
+        d.model = DistortionModel::kFisheye;
+      } else if (name != DistortionModelName(DistortionModel::kRadialTangential)) {
+        model->Fail("unknown distortion model (known: \"radial-tangential\", \"fisheye\")");
+      }
+    }
+    for (const Coefficient& c : coefficients) {
+      const auto value = field.Optional(c.name);
+      if (!value) continue;
+      *c.value = value->Number();
+      if (d.IsFisheye() && !c.fisheye && *c.value != 0) {
+        value->Fail("the fisheye model has k1, k2, k3, k4 only (must be absent or 0)");
+      }
     }
     return d;
   }
+  // OpenCV's distCoeffs order.
+  double* const values[] = {&d.k1, &d.k2, &d.p1, &d.p2, &d.k3, &d.k4, &d.k5, &d.k6};
   const std::size_t size = field.ArraySize();
-  if (size != 4 && size != 5) field.Fail("expected [k1, k2, p1, p2] or [k1, k2, p1, p2, k3]");
+  if (size != 4 && size != 5 && size != 8) {
+    field.Fail(
+        "expected [k1, k2, p1, p2], [k1, k2, p1, p2, k3], [k1, k2, p1, p2, k3, k4, k5, k6] or an object "
+        "with those keys (and \"model\")");
+  }
   for (std::size_t i = 0; i < size; ++i) *values[i] = field[i].Number();
   return d;
 }

@@ -86,9 +86,25 @@ class Field {
   std::string path_;
 };
 
-// OpenCV distortion as [k1, k2, p1, p2], [k1, k2, p1, p2, k3] or an object
-// with any of those keys (missing ones are 0): CAMERA.json's and Q.json's.
+// OpenCV distortion, CAMERA.json's and Q.json's: the radial-tangential
+// [k1, k2, p1, p2], [k1, k2, p1, p2, k3] or [k1, k2, p1, p2, k3, k4, k5, k6]
+// (OpenCV's distCoeffs order, k4..k6 the rational terms), or an object with
+// any of the keys k1 k2 p1 p2 k3 k4 k5 k6 (missing ones are 0) and an
+// optional "model": "radial-tangential" (the default) or "fisheye" (then k1..k4
+// only; a non-zero p1, p2, k5 or k6 is an error).
 Distortion ReadDistortion(const Field& field);
+
+// The form ReadDistortion reads back: [k1, k2, p1, p2, k3] for the original
+// 5-coefficient model, all 8 when a rational term is non-zero, and
+// {"model": "fisheye", "k1".."k4"} for fisheye.
+template <typename Json>
+Json DistortionJson(const Distortion& d) {
+  if (d.IsFisheye()) {
+    return Json{{"model", DistortionModelName(d.model)}, {"k1", d.k1}, {"k2", d.k2}, {"k3", d.k3}, {"k4", d.k4}};
+  }
+  if (d.IsRational()) return Json::array({d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6});
+  return Json::array({d.k1, d.k2, d.p1, d.p2, d.k3});
+}
 
 // {"qvec": [w, x, y, z], "tvec": [x, y, z]}, a cam_from_world whose
 // quaternion must be unit within kQuaternionNormTolerance (queries.h).

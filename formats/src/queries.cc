@@ -80,7 +80,7 @@ nlohmann::ordered_json CameraJson(const PinholeCamera& camera, const std::string
   nlohmann::ordered_json json = {{"width", camera.width}, {"height", camera.height}, {"fx", camera.fx},
                                  {"fy", camera.fy},       {"cx", camera.cx},         {"cy", camera.cy}};
   const Distortion& d = camera.distortion;
-  if (!d.IsZero()) json["distortion"] = {d.k1, d.k2, d.p1, d.p2, d.k3};
+  if (!d.IsZero()) json["distortion"] = json_util::DistortionJson<nlohmann::ordered_json>(d);
   return json;
 }
 

@@ -23,10 +23,13 @@ namespace fs = std::filesystem;
 using json_util::Field;
 
 // The distortion models whose parameters fit Distortion; anything else
-// (fisheye, equirectangular) would be silently wrong if read as pinhole.
+// (equirectangular, other fisheye models) would be silently wrong if read as
+// pinhole. OPENCV_FISHEYE is nerfstudio's (k1..k4, cv::fisheye); FULL_OPENCV
+// adds the rational k4..k6 (read whatever the model, when present).
 bool IsSupportedCameraModel(const std::string& model) {
   return model == "OPENCV" || model == "PINHOLE" || model == "SIMPLE_PINHOLE" ||
-         model == "SIMPLE_RADIAL" || model == "RADIAL";
+         model == "SIMPLE_RADIAL" || model == "RADIAL" || model == "OPENCV_FISHEYE" ||
+         model == "FULL_OPENCV";
 }
 
 // Looks intrinsics up in a frame, then at the top level.
@@ -81,12 +84,14 @@ class IntrinsicsScope {
 };
 
 PinholeCamera ReadIntrinsics(const IntrinsicsScope& scope, const Field& frame) {
+  bool opencv_fisheye = false;
   if (const auto model = scope.Find("camera_model")) {
     if (!IsSupportedCameraModel(model->String())) {
       model->Fail(
           "unsupported camera model (supported: OPENCV, PINHOLE, SIMPLE_PINHOLE, "
-          "SIMPLE_RADIAL, RADIAL)");
+          "SIMPLE_RADIAL, RADIAL, OPENCV_FISHEYE, FULL_OPENCV)");
     }
+    opencv_fisheye = model->String() == "OPENCV_FISHEYE";
   }
   if (const auto fisheye = scope.Find("is_fisheye"); fisheye && fisheye->Bool()) {
     fisheye->Fail("fisheye cameras are not supported");
@@ -105,11 +110,26 @@ PinholeCamera ReadIntrinsics(const IntrinsicsScope& scope, const Field& frame) {
   camera.fy = fy ? *fy : *fx;
   camera.cx = scope.NumberOr("cx", 0.5 * camera.width) - 0.5;
   camera.cy = scope.NumberOr("cy", 0.5 * camera.height) - 0.5;
-  camera.distortion.k1 = scope.NumberOr("k1", 0);
-  camera.distortion.k2 = scope.NumberOr("k2", 0);
-  camera.distortion.p1 = scope.NumberOr("p1", 0);
-  camera.distortion.p2 = scope.NumberOr("p2", 0);
-  camera.distortion.k3 = scope.NumberOr("k3", 0);
+  Distortion& d = camera.distortion;
+  d.k1 = scope.NumberOr("k1", 0);
+  d.k2 = scope.NumberOr("k2", 0);
+  d.k3 = scope.NumberOr("k3", 0);
+  d.k4 = scope.NumberOr("k4", 0);
+  if (opencv_fisheye) {
+    // k1..k4 only: a fisheye camera's tangential or rational terms would be
+    // dropped silently.
+    d.model = DistortionModel::kFisheye;
+    for (const char* key : {"p1", "p2", "k5", "k6"}) {
+      if (const auto field = scope.Find(key); field && field->Number() != 0) {
+        field->Fail("OPENCV_FISHEYE takes k1, k2, k3, k4 only (must be absent or 0)");
+      }
+    }
+  } else {
+    d.p1 = scope.NumberOr("p1", 0);
+    d.p2 = scope.NumberOr("p2", 0);
+    d.k5 = scope.NumberOr("k5", 0);
+    d.k6 = scope.NumberOr("k6", 0);
+  }
   if (const std::string problem = camera.Validate(); !problem.empty()) {
     throw FormatError(frame.file(), frame.Name(), "invalid camera: " + problem);
   }
@@ -144,10 +164,8 @@ PosedImage ReadFrame(const Field& frame, const Field& root, const fs::path& fold
 }
 
 bool SameIntrinsics(const PinholeCamera& a, const PinholeCamera& b) {
-  const Distortion &da = a.distortion, &db = b.distortion;
   return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy &&
-         a.cx == b.cx && a.cy == b.cy && da.k1 == db.k1 && da.k2 == db.k2 && da.p1 == db.p1 &&
-         da.p2 == db.p2 && da.k3 == db.k3;
+         a.cx == b.cx && a.cy == b.cy && a.distortion == b.distortion;
 }
 
 void PutIntrinsics(const PinholeCamera& camera, nlohmann::json* out) {
@@ -161,11 +179,30 @@ void PutIntrinsics(const PinholeCamera& camera, nlohmann::json* out) {
   j["cy"] = camera.cy + 0.5;
   j["w"] = camera.width;
   j["h"] = camera.height;
-  j["k1"] = camera.distortion.k1;
-  j["k2"] = camera.distortion.k2;
-  j["p1"] = camera.distortion.p1;
-  j["p2"] = camera.distortion.p2;
-  j["k3"] = camera.distortion.k3;
+  const Distortion& d = camera.distortion;
+  if (d.IsFisheye()) {
+    // nerfstudio's fisheye: without camera_model a reader would take k1.. as
+    // radial-tangential.
+    j["camera_model"] = "OPENCV_FISHEYE";
+    j["k1"] = d.k1;
+    j["k2"] = d.k2;
+    j["k3"] = d.k3;
+    j["k4"] = d.k4;
+    return;
+  }
+  j["k1"] = d.k1;
+  j["k2"] = d.k2;
+  j["p1"] = d.p1;
+  j["p2"] = d.p2;
+  j["k3"] = d.k3;
+  if (d.IsRational()) {
+    // A reader that knows only k1..k3 would drop the rational terms: name the
+    // model so that it refuses the file instead.
+    j["camera_model"] = "FULL_OPENCV";
+    j["k4"] = d.k4;
+    j["k5"] = d.k5;
+    j["k6"] = d.k6;
+  }
 }
 
 nlohmann::json MatrixJson(const Eigen::Matrix4d& m) {

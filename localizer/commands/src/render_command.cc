@@ -18,8 +18,14 @@ namespace {
 
 std::string DistortionNote(const std::string& camera_path, const Distortion& d) {
   std::ostringstream out;
-  out << camera_path << ": has distortion (k1 " << d.k1 << ", k2 " << d.k2 << ", p1 " << d.p1 << ", p2 " << d.p2
-      << ", k3 " << d.k3 << "); rendering the undistorted pinhole camera (same fx, fy, cx, cy)";
+  out << camera_path << ": has " << DistortionModelName(d.model) << " distortion (k1 " << d.k1 << ", k2 " << d.k2;
+  if (d.IsFisheye()) {
+    out << ", k3 " << d.k3 << ", k4 " << d.k4;
+  } else {
+    out << ", p1 " << d.p1 << ", p2 " << d.p2 << ", k3 " << d.k3;
+    if (d.IsRational()) out << ", k4 " << d.k4 << ", k5 " << d.k5 << ", k6 " << d.k6;
+  }
+  out << "); rendering the undistorted pinhole camera (same fx, fy, cx, cy)";
   return out.str();
 }
 

@@ -47,10 +47,11 @@ std::vector<float> UndistortedCoverage(const PinholeCamera& camera) {
   return UndistortImage(ones, camera).data;
 }
 
-using CameraKey = std::array<double, 11>;
+using CameraKey = std::array<double, 15>;
 CameraKey KeyOf(const PinholeCamera& c) {
-  return {double(c.width), double(c.height), c.fx, c.fy, c.cx, c.cy, c.distortion.k1, c.distortion.k2,
-          c.distortion.p1, c.distortion.p2, c.distortion.k3};
+  const Distortion& d = c.distortion;
+  return {double(c.width), double(c.height), c.fx, c.fy, c.cx, c.cy, d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6,
+          double(d.IsFisheye())};
 }
 
 // coverage: UndistortedCoverage of the photo's camera, empty without distortion.

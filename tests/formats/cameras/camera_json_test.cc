@@ -62,6 +62,81 @@ TEST(CameraJsonTest, DistortionFormsAndAbsence) {
   EXPECT_EQ(d.k3, 0.25);
 }
 
+TEST(CameraJsonTest, RationalAndFisheyeDistortionForms) {
+  const TempDir dir;
+  const std::string path = dir.File("CAMERA.json");
+  const std::string intrinsics = R"("width": 4, "height": 3, "fx": 2, "fy": 2, "cx": 1.5, "cy": 1, )";
+  WriteText(path, "{" + intrinsics + R"("distortion": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8], )" + kPose + "}");
+  Distortion d = ReadCameraJson(path).camera.distortion;
+  EXPECT_EQ(d, (Distortion{0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8}));
+  EXPECT_EQ(d.model, DistortionModel::kRadialTangential);
+
+  WriteText(path, "{" + intrinsics + R"("distortion": {"k2": 0.5, "k6": 0.25}, )" + kPose + "}");
+  d = ReadCameraJson(path).camera.distortion;
+  EXPECT_EQ(d.k2, 0.5);
+  EXPECT_EQ(d.k6, 0.25);
+  EXPECT_TRUE(d.IsRational());
+
+  WriteText(path, "{" + intrinsics +
+                      R"("distortion": {"model": "fisheye", "k1": 0.1, "k2": 0.2, "k3": 0.3, "k4": 0.4}, )" +
+                      kPose + "}");
+  d = ReadCameraJson(path).camera.distortion;
+  EXPECT_TRUE(d.IsFisheye());
+  EXPECT_EQ(d.k1, 0.1);
+  EXPECT_EQ(d.k4, 0.4);
+  WriteText(path, "{" + intrinsics + R"("distortion": {"model": "fisheye"}, )" + kPose + "}");
+  d = ReadCameraJson(path).camera.distortion;
+  EXPECT_TRUE(d.IsFisheye());
+  EXPECT_FALSE(d.IsZero());
+
+  FormatError e = ReadError(dir, "{" + intrinsics + R"("distortion": {"model": "fisheye", "p1": 0.01}, )" + kPose + "}");
+  EXPECT_EQ(e.file(), path);
+  EXPECT_EQ(e.field(), "distortion.p1");
+  EXPECT_NE(std::string(e.what()).find("k1, k2, k3, k4 only (must be absent or 0) (value: 0.01)"), std::string::npos)
+      << e.what();
+  e = ReadError(dir, "{" + intrinsics + R"("distortion": {"model": "kannala", "k1": 0.01}, )" + kPose + "}");
+  EXPECT_EQ(e.field(), "distortion.model");
+  EXPECT_NE(std::string(e.what()).find("unknown distortion model (known: \"radial-tangential\", \"fisheye\") "
+                                       "(value: \"kannala\")"),
+            std::string::npos)
+      << e.what();
+  e = ReadError(dir, "{" + intrinsics + R"("distortion": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], )" + kPose + "}");
+  EXPECT_EQ(e.field(), "distortion");
+  EXPECT_NE(std::string(e.what()).find("[k1, k2, p1, p2, k3, k4, k5, k6]"), std::string::npos) << e.what();
+  EXPECT_NE(std::string(e.what()).find("(value: [0.1,0.2,0.3,0.4,0.5,0.6])"), std::string::npos) << e.what();
+}
+
+TEST(CameraJsonTest, WritesEachDistortionModelInTheFormItReadsBack) {
+  const TempDir dir;
+  CameraJson camera;
+  camera.camera.width = 640;
+  camera.camera.height = 480;
+  camera.camera.fx = camera.camera.fy = 500;
+  camera.camera.cx = 319.5;
+  camera.camera.cy = 239.5;
+  const std::string path = dir.File("CAMERA.json");
+
+  camera.camera.distortion = {0.1, -0.01, 0.001, 0.002, -0.0003};
+  WriteCameraJson(path, camera);
+  EXPECT_EQ(nlohmann::json::parse(test::ReadText(path))["distortion"],
+            nlohmann::json::parse("[0.1, -0.01, 0.001, 0.002, -0.0003]"));  // the original form
+  EXPECT_EQ(ReadCameraJson(path).camera.distortion, camera.camera.distortion);
+
+  camera.camera.distortion = {0.1, -0.01, 0.001, 0.002, -0.0003, 0.5, 0.05, -0.005};
+  WriteCameraJson(path, camera);
+  EXPECT_EQ(nlohmann::json::parse(test::ReadText(path))["distortion"].size(), 8u);
+  EXPECT_EQ(ReadCameraJson(path).camera.distortion, camera.camera.distortion);
+
+  camera.camera.distortion = Distortion{0.1, -0.01, 0, 0, 0.003, -0.0004};
+  camera.camera.distortion.model = DistortionModel::kFisheye;
+  WriteCameraJson(path, camera);
+  const nlohmann::json written = nlohmann::json::parse(test::ReadText(path))["distortion"];
+  EXPECT_EQ(written["model"], "fisheye");
+  EXPECT_EQ(written["k4"], -0.0004);
+  EXPECT_FALSE(written.contains("p1"));
+  EXPECT_EQ(ReadCameraJson(path).camera.distortion, camera.camera.distortion);
+}
+
 TEST(CameraJsonTest, RoundTrips) {
   const TempDir dir;
   CameraJson camera;

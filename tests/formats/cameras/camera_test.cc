@@ -45,8 +45,8 @@ struct UndistortCase {
 // cv::projectPoints(points, rvec 0, tvec 0, K, {k1, k2, p1, p2, k3}) and
 // cv::undistortPoints(pixels, K, D, noArray(), noArray(),
 //   TermCriteria(COUNT | EPS, 10000, 1e-13)) on random points (std::mt19937
-// seed 7). They are tabulated because the test target does not see OpenCV's
-// headers (it is a private dependency of the library).
+// seed 7), tabulated (distortion_models_test.cc calls OpenCV itself for the
+// rational and fisheye models).
 constexpr ProjectCase kFoxProjected[] = {
     {-0.63105256258796028, 2.9658794251304155, 4.9331119618117834, 376.57121652939003,
      1798.1832910670546},

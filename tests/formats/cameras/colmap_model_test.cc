@@ -239,6 +239,81 @@ TEST(ColmapModelTest, TextWriterRoundTrips) {
   EXPECT_NEAR(read.points3D_rgb[0].z(), 128 / 255.0, 1e-7);
 }
 
+// OPENCV_FISHEYE and FULL_OPENCV with the rational terms, written as text
+// and read back.
+TEST(ColmapModelTest, TextWriterRoundTripsFisheyeAndRationalCameras) {
+  const TempDir dir;
+  PinholeCamera fisheye;
+  fisheye.width = 640;
+  fisheye.height = 480;
+  fisheye.fx = 210.5;
+  fisheye.fy = 209.25;
+  fisheye.cx = 318.5;
+  fisheye.cy = 240.25;
+  fisheye.distortion = {0.03, -0.01, 0, 0, 0.004, -0.0008};
+  fisheye.distortion.model = DistortionModel::kFisheye;
+  PinholeCamera rational = fisheye;
+  rational.distortion = {0.9, -0.05, 0.0012, -0.0009, 0, 1.2, 0.15, 0.01};
+  CameraSet set;
+  set.images = {{"a.jpg", "", fisheye, Rigid3d()}, {"b.jpg", "", rational, Rigid3d()}};
+  const fs::path folder = dir.path() / "model";
+  WriteColmapModelText(folder.string(), set);
+  const std::string cameras = test::ReadText((folder / "cameras.txt").string());
+  EXPECT_NE(cameras.find("1 OPENCV_FISHEYE 640 480 210.5 209.25 319 240.75 0.03 -0.01 0.004 -8e-04\n"),
+            std::string::npos)
+      << cameras;
+  EXPECT_NE(cameras.find("2 FULL_OPENCV 640 480 210.5 209.25 319 240.75 0.9 -0.05 0.0012 -9e-04 0 1.2 0.15 0.01\n"),
+            std::string::npos)
+      << cameras;
+  const CameraSet read = ReadColmapModel(folder.string());
+  ASSERT_EQ(read.images.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const PinholeCamera &w = set.images[i].camera, &r = read.images[i].camera;
+    EXPECT_EQ(r.distortion, w.distortion) << i;
+    EXPECT_EQ(r.fx, w.fx);
+    EXPECT_EQ(r.cx, w.cx);
+    EXPECT_EQ(r.cy, w.cy);
+  }
+}
+
+// The same two models in a binary model, COLMAP's parameter order.
+TEST(ColmapModelTest, ReadsBinaryFisheyeAndRationalCameras) {
+  const TempDir dir;
+  BinaryModel model = SmallBinaryModel();
+  model.cameras = BinaryWriter();
+  model.cameras.Put(uint64_t(2));
+  PutCamera(&model.cameras, 1, 5, 640, 480, {210, 209, 320, 240, 0.03, -0.01, 0.004, -0.0008});
+  PutCamera(&model.cameras, 7, 6, 100, 50, {90, 91, 50, 25, 0.9, -0.05, 0.0012, -0.0009, 0.02, 1.2, 0.15, 0.01});
+  model.Write(dir.path());
+  const CameraSet set = ReadColmapModel(dir.path().string());
+  ASSERT_EQ(set.images.size(), 2u);
+  const PinholeCamera& fisheye = set.images[0].camera;
+  EXPECT_TRUE(fisheye.distortion.IsFisheye());
+  EXPECT_EQ(fisheye.fy, 209);
+  EXPECT_EQ(fisheye.cx, 319.5);
+  Distortion expected{0.03, -0.01, 0, 0, 0.004, -0.0008};
+  expected.model = DistortionModel::kFisheye;
+  EXPECT_EQ(fisheye.distortion, expected);
+  const PinholeCamera& rational = set.images[1].camera;
+  EXPECT_EQ(rational.distortion, (Distortion{0.9, -0.05, 0.0012, -0.0009, 0.02, 1.2, 0.15, 0.01}));
+  EXPECT_EQ(rational.cy, 24.5);
+
+  // Written as text, read back.
+  WriteColmapModelText((dir.path() / "text").string(), set);
+  const CameraSet text = ReadColmapModel((dir.path() / "text").string());
+  EXPECT_EQ(text.images[0].camera.distortion, fisheye.distortion);
+  EXPECT_EQ(text.images[1].camera.distortion, rational.distortion);
+
+  // A binary camera whose parameters run past the end of the file.
+  model.cameras = BinaryWriter();
+  model.cameras.Put(uint64_t(1));
+  PutCamera(&model.cameras, 1, 5, 640, 480, {210, 209, 320, 240, 0.03, -0.01, 0.004});
+  model.Write(dir.path());
+  const FormatError e = ReadError(dir.path());
+  EXPECT_EQ(e.field(), "camera record 0");
+  EXPECT_TRUE(Contains(e, "file truncated while reading PARAMS")) << e.what();
+}
+
 TEST(ColmapModelTest, WriterRejectsBadInput) {
   const TempDir dir;
   CameraSet set;
@@ -334,11 +409,11 @@ TEST(ColmapModelTest, BinaryModelErrors) {
 
   model.cameras = BinaryWriter();
   model.cameras.Put(uint64_t(1));
-  PutCamera(&model.cameras, 1, 5, 10, 10, {1, 1, 1, 1, 0, 0, 0, 0});
+  PutCamera(&model.cameras, 1, 10, 10, 10, {1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0});
   model.Write(dir.path());
   const FormatError fisheye = ReadError(dir.path());
   EXPECT_EQ(fisheye.field(), "camera record 0");
-  EXPECT_TRUE(Contains(fisheye, "OPENCV_FISHEYE is not supported")) << fisheye.what();
+  EXPECT_TRUE(Contains(fisheye, "THIN_PRISM_FISHEYE is not supported")) << fisheye.what();
 
   model = SmallBinaryModel();
   model.images = BinaryWriter();
@@ -392,8 +467,17 @@ TEST(ColmapModelTest, TextModelErrors) {
   WriteText(cameras, "1 PINHOLE 10 10 -5 5 5 5\n");
   EXPECT_TRUE(Contains(ReadError(dir.path()), "fx is -5"));
 
-  WriteText(cameras, "1 FULL_OPENCV 10 10 5 5 5 5 0 0 0 0 0 0.1 0 0\n");
-  EXPECT_TRUE(Contains(ReadError(dir.path()), "k4, k5, k6"));
+  WriteText(cameras, "1 FULL_OPENCV 10 10 5 5 5 5 0 0 0 0 0 0.1 0\n");
+  EXPECT_TRUE(Contains(ReadError(dir.path()), "FULL_OPENCV takes 12 parameters, got 11"));
+
+  WriteText(cameras, "1 OPENCV_FISHEYE 10 10 5 5 5 5 0.1 0 0\n");
+  EXPECT_TRUE(Contains(ReadError(dir.path()), "OPENCV_FISHEYE takes 8 parameters, got 7"));
+
+  WriteText(cameras, "1 OPENCV_FISHEYE 10 10 5 5 5 5 0.1 0 0 0 0\n");
+  EXPECT_TRUE(Contains(ReadError(dir.path()), "OPENCV_FISHEYE takes 8 parameters, got 9"));
+
+  WriteText(cameras, "1 OPENCV_FISHEYE 10 10 5 5 5 5 0.1 inf 0 0\n");
+  EXPECT_TRUE(Contains(ReadError(dir.path()), "\"inf\" is not a finite number"));
 
   WriteText(cameras, "1 PINHOLE 10 10 5 5 5 5\n1 PINHOLE 10 10 5 5 5 5\n");
   EXPECT_TRUE(Contains(ReadError(dir.path()), "duplicate CAMERA_ID 1"));

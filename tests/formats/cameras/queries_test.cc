@@ -100,6 +100,25 @@ TEST(QueriesTest, RoundTripsWithRelativeAndAbsoluteImagePaths) {
   EXPECT_FALSE(b.ground_truth.has_value());
 }
 
+TEST(QueriesTest, RoundTripsRationalAndFisheyeDistortion) {
+  const TempDir dir;
+  QuerySet set;
+  Query rational = MakeQuery("rational", dir.File("images/a.png"));
+  rational.camera.distortion = {0.1, -0.02, 0.001, 0.002, 0.0003, 0.4, 0.05, 0.006};
+  Query fisheye = MakeQuery("fisheye", dir.File("images/b.png"));
+  fisheye.camera.distortion = {0.01, -0.002, 0, 0, 0.0003, -0.00004};
+  fisheye.camera.distortion.model = DistortionModel::kFisheye;
+  set.queries = {rational, fisheye};
+  WriteQueries(dir.File("Q.json"), set);
+  const nlohmann::json written = nlohmann::json::parse(test::ReadText(dir.File("Q.json")));
+  EXPECT_EQ(written["queries"][0]["camera"]["distortion"].size(), 8u);
+  EXPECT_EQ(written["queries"][1]["camera"]["distortion"]["model"], "fisheye");
+  const QuerySet read = ReadQueries(dir.File("Q.json"));
+  ASSERT_EQ(read.queries.size(), 2u);
+  EXPECT_EQ(read.queries[0].camera.distortion, rational.camera.distortion);
+  EXPECT_EQ(read.queries[1].camera.distortion, fisheye.camera.distortion);
+}
+
 TEST(QueriesTest, ReadsTheDocumentedLayout) {
   const TempDir dir;
   const std::string path = dir.File("set/Q.json");

@@ -194,6 +194,75 @@ TEST(TransformsJsonTest, WriterWritesPerFrameIntrinsicsWhenCamerasDiffer) {
   ExpectSameSet(ReadTransformsJson(out_path), set);
 }
 
+// nerfstudio's fisheye frames: camera_model OPENCV_FISHEYE with k1..k4, per
+// frame beside pinhole ones.
+TEST(TransformsJsonTest, ReadsAndWritesNerfstudioFisheyeFrames) {
+  const TempDir dir;
+  const std::string in_path = dir.File("in/transforms.json");
+  WriteText(in_path, R"({"w": 640, "h": 480, "fl_x": 210, "fl_y": 209, "cx": 320, "cy": 240,
+    "frames": [
+      {"file_path": "a.png", "camera_model": "OPENCV_FISHEYE",
+       "k1": 0.03, "k2": -0.01, "k3": 0.004, "k4": -0.0008,
+       "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]},
+      {"file_path": "b.png", "camera_model": "FULL_OPENCV", "k1": 0.9, "k2": -0.05, "p1": 0.0012,
+       "k4": 1.2, "k5": 0.15, "k6": 0.01,
+       "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]},
+      {"file_path": "c.png", "k1": 0.1, "k3": 0.2,
+       "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}
+    ]})");
+  const CameraSet set = ReadTransformsJson(in_path);
+  ASSERT_EQ(set.images.size(), 3u);
+  Distortion fisheye{0.03, -0.01, 0, 0, 0.004, -0.0008};
+  fisheye.model = DistortionModel::kFisheye;
+  EXPECT_EQ(set.images[0].camera.distortion, fisheye);
+  EXPECT_EQ(set.images[0].camera.cx, 319.5);
+  EXPECT_EQ(set.images[1].camera.distortion, (Distortion{0.9, -0.05, 0.0012, 0, 0, 1.2, 0.15, 0.01}));
+  EXPECT_EQ(set.images[2].camera.distortion, (Distortion{0.1, 0, 0, 0, 0.2}));
+
+  const std::string out_path = dir.File("out/transforms.json");
+  WriteTransformsJson(out_path, set);
+  const nlohmann::json written = nlohmann::json::parse(test::ReadText(out_path));
+  EXPECT_EQ(written["frames"][0]["camera_model"], "OPENCV_FISHEYE");
+  EXPECT_EQ(written["frames"][0]["k4"], -0.0008);
+  EXPECT_FALSE(written["frames"][0].contains("p1"));
+  EXPECT_EQ(written["frames"][1]["camera_model"], "FULL_OPENCV");
+  EXPECT_EQ(written["frames"][1]["k6"], 0.01);
+  EXPECT_FALSE(written["frames"][2].contains("camera_model"));  // the original 5 coefficients
+  EXPECT_FALSE(written["frames"][2].contains("k4"));
+  const CameraSet read = ReadTransformsJson(out_path);
+  ExpectSameSet(read, set);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(read.images[i].camera.distortion, set.images[i].camera.distortion);
+
+  // A shared fisheye camera goes to the top level with its model.
+  CameraSet shared = set;
+  shared.images[1].camera = shared.images[2].camera = shared.images[0].camera;
+  WriteTransformsJson(out_path, shared);
+  const nlohmann::json top = nlohmann::json::parse(test::ReadText(out_path));
+  EXPECT_EQ(top["camera_model"], "OPENCV_FISHEYE");
+  EXPECT_EQ(ReadTransformsJson(out_path).images[2].camera.distortion, fisheye);
+}
+
+TEST(TransformsJsonTest, FisheyeFramesRefuseTangentialAndRationalTerms) {
+  const TempDir dir;
+  for (const char* key : {"p1", "p2", "k5", "k6"}) {
+    SCOPED_TRACE(key);
+    const FormatError e = ReadError(
+        dir, R"({"w": 10, "h": 10, "fl_x": 5, "frames": [{"file_path": "x.png", "camera_model": "OPENCV_FISHEYE", ")" +
+                 std::string(key) + R"(": 0.5, "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");
+    EXPECT_EQ(e.file(), dir.File("transforms.json"));
+    EXPECT_EQ(e.field(), std::string("frames[0].") + key);
+    EXPECT_NE(std::string(e.what()).find("OPENCV_FISHEYE takes k1, k2, k3, k4 only (must be absent or 0) (value: 0.5)"),
+              std::string::npos)
+        << e.what();
+  }
+  // Zeros, as some writers put them, are fine.
+  const std::string path = dir.File("transforms.json");
+  WriteText(path, OneFrame(R"("w": 10, "h": 10, "fl_x": 5, "camera_model": "OPENCV_FISHEYE", "p1": 0, "p2": 0)"));
+  EXPECT_TRUE(ReadTransformsJson(path).images[0].camera.distortion.IsFisheye());
+  const FormatError e = ReadError(dir, OneFrame(R"("w": 10, "h": 10, "fl_x": 5, "camera_model": "OPENCV_FISHEYE", "k4": "x")"));
+  EXPECT_EQ(e.field(), "k4");
+}
+
 TEST(TransformsJsonTest, WriterRejectsInvalidCameras) {
   const TempDir dir;
   CameraSet set;
@@ -262,9 +331,9 @@ TEST(TransformsJsonTest, ErrorsNameFileJsonPathAndValue) {
   }
   {
     const FormatError e = ReadError(
-        dir, OneFrame(R"("w": 10, "h": 10, "fl_x": 5, "camera_model": "OPENCV_FISHEYE")"));
+        dir, OneFrame(R"("w": 10, "h": 10, "fl_x": 5, "camera_model": "EQUIRECTANGULAR")"));
     EXPECT_EQ(e.field(), "camera_model");
-    EXPECT_NE(std::string(e.what()).find("OPENCV_FISHEYE"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("EQUIRECTANGULAR"), std::string::npos) << e.what();
   }
   {
     const FormatError e =

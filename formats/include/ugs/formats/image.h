@@ -53,7 +53,11 @@ void WriteExr(const std::string& path, int width, int height, const std::vector<
 // Reads every channel of an EXR as float.
 std::vector<ExrChannel> ReadExr(const std::string& path, int* width, int* height);
 
-// Resamples a distorted image to camera.WithoutDistortion() (bilinear).
+// Resamples a distorted image to camera.WithoutDistortion() (bilinear), the
+// same size, fx, fy, cx, cy: each output pixel samples the input at
+// camera.Distort of its ray, so it honours either model (radial-tangential
+// with the rational terms, fisheye). The same map as OpenCV's
+// initUndistortRectifyMap (or cv::fisheye's) with R = I and new K = K.
 Image UndistortImage(const Image& image, const PinholeCamera& camera);
 
 // Resize: area averaging when shrinking, bilinear when enlarging.
