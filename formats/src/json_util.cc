@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <stdexcept>
 
@@ -22,6 +23,22 @@ std::string Abbreviated(const nlohmann::json& value) {
 
 }  // namespace
 
+namespace {
+
+// The parser callback (it sees every value's depth as it is parsed) that
+// refuses nesting deeper than kMaxJsonDepth.
+template <typename Json>
+typename Json::parser_callback_t DepthLimit(const std::string& path) {
+  return [path](int depth, nlohmann::json::parse_event_t, Json&) {
+    if (depth > kMaxJsonDepth) {
+      throw FormatError(path, "json", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    }
+    return true;
+  };
+}
+
+}  // namespace
+
 template <typename Json>
 Json ParseFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -33,16 +50,8 @@ Json ParseFile(const std::string& path) {
                       std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
                           " bytes)");
   }
-  // The callback sees every value's depth as it is parsed.
-  const typename Json::parser_callback_t limit_depth = [&](int depth, nlohmann::json::parse_event_t,
-                                                           Json&) {
-    if (depth > kMaxJsonDepth) {
-      throw FormatError(path, "json", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
-    }
-    return true;
-  };
   try {
-    return Json::parse(in, limit_depth);
+    return Json::parse(in, DepthLimit<Json>(path));
   } catch (const nlohmann::json::exception& e) {  // syntax, or a number beyond double range
     throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
   }
@@ -52,6 +61,64 @@ template nlohmann::json ParseFile<nlohmann::json>(const std::string& path);
 template nlohmann::ordered_json ParseFile<nlohmann::ordered_json>(const std::string& path);
 
 nlohmann::json ReadFile(const std::string& path) { return ParseFile<nlohmann::json>(path); }
+
+namespace {
+constexpr const char* kNonFiniteTokens[] = {"-Infinity", "Infinity", "NaN"};
+}  // namespace
+
+bool IsNonFiniteToken(const nlohmann::json& value) {
+  if (!value.is_string()) return false;
+  const std::string& text = value.get_ref<const std::string&>();
+  for (const char* token : kNonFiniteTokens) {
+    if (text == token) return true;
+  }
+  return false;
+}
+
+nlohmann::json ReadPythonJsonFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FormatError(path, "file", "cannot be opened for reading");
+  std::error_code error;
+  const std::uintmax_t size = std::filesystem::file_size(path, error);
+  if (!error && size > kMaxJsonBytes) {
+    throw FormatError(path, "file",
+                      std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
+                          " bytes)");
+  }
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // Outside strings, quote the tokens; inside, copy (escapes included).
+  std::string quoted;
+  quoted.reserve(text.size());
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      quoted += c;
+      if (c == '\\' && i + 1 < text.size()) {
+        quoted += text[++i];
+      } else if (c == '"') {
+        in_string = false;
+      }
+      continue;
+    }
+    if (c == '"') in_string = true;
+    bool replaced = false;
+    for (const std::string token : kNonFiniteTokens) {
+      if (text.compare(i, token.size(), token) == 0) {
+        quoted += '"' + token + '"';
+        i += token.size() - 1;
+        replaced = true;
+        break;
+      }
+    }
+    if (!replaced) quoted += c;
+  }
+  try {
+    return nlohmann::json::parse(quoted, DepthLimit<nlohmann::json>(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw FormatError(path, "json", std::string("not valid JSON: ") + e.what());
+  }
+}
 
 void WriteFile(const std::string& path, const nlohmann::json& value) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
@@ -142,16 +209,43 @@ Eigen::VectorXd Field::Vector(int n) const {
 
 Distortion ReadDistortion(const Field& field) {
   Distortion d;
-  double* const values[] = {&d.k1, &d.k2, &d.p1, &d.p2, &d.k3};
-  constexpr const char* kNames[] = {"k1", "k2", "p1", "p2", "k3"};
-  if (field.Has("k1") || field.Has("k2") || field.Has("p1") || field.Has("p2") || field.Has("k3")) {
-    for (int i = 0; i < 5; ++i) {
-      if (const auto value = field.Optional(kNames[i])) *values[i] = value->Number();
+  struct Coefficient {
+    const char* name;
+    double* value;
+    bool fisheye;  // one of the fisheye model's k1..k4
+  };
+  const Coefficient coefficients[] = {{"k1", &d.k1, true},  {"k2", &d.k2, true},  {"p1", &d.p1, false},
+                                      {"p2", &d.p2, false}, {"k3", &d.k3, true},  {"k4", &d.k4, true},
+                                      {"k5", &d.k5, false}, {"k6", &d.k6, false}};
+  bool is_object_form = field.Has("model");
+  for (const Coefficient& c : coefficients) is_object_form = is_object_form || field.Has(c.name);
+  if (is_object_form) {
+    if (const auto model = field.Optional("model")) {
+      const std::string name = model->String();
+      if (name == DistortionModelName(DistortionModel::kFisheye)) {
+        d.model = DistortionModel::kFisheye;
+      } else if (name != DistortionModelName(DistortionModel::kRadialTangential)) {
+        model->Fail("unknown distortion model (known: \"radial-tangential\", \"fisheye\")");
+      }
+    }
+    for (const Coefficient& c : coefficients) {
+      const auto value = field.Optional(c.name);
+      if (!value) continue;
+      *c.value = value->Number();
+      if (d.IsFisheye() && !c.fisheye && *c.value != 0) {
+        value->Fail("the fisheye model has k1, k2, k3, k4 only (must be absent or 0)");
+      }
     }
     return d;
   }
+  // OpenCV's distCoeffs order.
+  double* const values[] = {&d.k1, &d.k2, &d.p1, &d.p2, &d.k3, &d.k4, &d.k5, &d.k6};
   const std::size_t size = field.ArraySize();
-  if (size != 4 && size != 5) field.Fail("expected [k1, k2, p1, p2] or [k1, k2, p1, p2, k3]");
+  if (size != 4 && size != 5 && size != 8) {
+    field.Fail(
+        "expected [k1, k2, p1, p2], [k1, k2, p1, p2, k3], [k1, k2, p1, p2, k3, k4, k5, k6] or an object "
+        "with those keys (and \"model\")");
+  }
   for (std::size_t i = 0; i < size; ++i) *values[i] = field[i].Number();
   return d;
 }

@@ -30,6 +30,14 @@ nlohmann::json ReadFile(const std::string& path);
 // The same for any nlohmann::basic_json (R.json keeps its keys' order).
 template <typename Json>
 Json ParseFile(const std::string& path);
+// ReadFile for files that Python's json module wrote: the bare tokens NaN,
+// Infinity and -Infinity it writes for non-finite floats (not JSON) become the
+// strings "NaN", "Infinity" and "-Infinity", so a reader can name the field
+// holding one (IsNonFiniteToken) instead of failing on the whole file.
+nlohmann::json ReadPythonJsonFile(const std::string& path);
+// True for the strings ReadPythonJsonFile puts in place of NaN / Infinity.
+bool IsNonFiniteToken(const nlohmann::json& value);
+
 // Writes with two-space indentation; FormatError if the file cannot be written.
 void WriteFile(const std::string& path, const nlohmann::json& value);
 
@@ -52,6 +60,8 @@ class Field {
   // Array element; FormatError if this is not an array or i is out of range.
   Field operator[](std::size_t i) const;
   std::size_t ArraySize() const;
+  // The value itself.
+  const nlohmann::json& value() const { return value_; }
 
   // A finite number.
   double Number() const;
@@ -76,9 +86,25 @@ class Field {
   std::string path_;
 };
 
-// OpenCV distortion as [k1, k2, p1, p2], [k1, k2, p1, p2, k3] or an object
-// with any of those keys (missing ones are 0): CAMERA.json's and Q.json's.
+// OpenCV distortion, CAMERA.json's and Q.json's: the radial-tangential
+// [k1, k2, p1, p2], [k1, k2, p1, p2, k3] or [k1, k2, p1, p2, k3, k4, k5, k6]
+// (OpenCV's distCoeffs order, k4..k6 the rational terms), or an object with
+// any of the keys k1 k2 p1 p2 k3 k4 k5 k6 (missing ones are 0) and an
+// optional "model": "radial-tangential" (the default) or "fisheye" (then k1..k4
+// only; a non-zero p1, p2, k5 or k6 is an error).
 Distortion ReadDistortion(const Field& field);
+
+// The form ReadDistortion reads back: [k1, k2, p1, p2, k3] for the original
+// 5-coefficient model, all 8 when a rational term is non-zero, and
+// {"model": "fisheye", "k1".."k4"} for fisheye.
+template <typename Json>
+Json DistortionJson(const Distortion& d) {
+  if (d.IsFisheye()) {
+    return Json{{"model", DistortionModelName(d.model)}, {"k1", d.k1}, {"k2", d.k2}, {"k3", d.k3}, {"k4", d.k4}};
+  }
+  if (d.IsRational()) return Json::array({d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6});
+  return Json::array({d.k1, d.k2, d.p1, d.p2, d.k3});
+}
 
 // {"qvec": [w, x, y, z], "tvec": [x, y, z]}, a cam_from_world whose
 // quaternion must be unit within kQuaternionNormTolerance (queries.h).
