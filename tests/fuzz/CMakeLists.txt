@@ -2,7 +2,7 @@
 # corpora live in corpus/<target>/.
 # One target per source, named after it.
 set(UGS_FUZZ_SOURCES
-  fuzz_camera_json.cc fuzz_cfg_args.cc fuzz_colmap_binary.cc fuzz_colmap_text.cc fuzz_exr.cc fuzz_map_file.cc
+  fuzz_camera_json.cc fuzz_cfg_args.cc fuzz_colmap_binary.cc fuzz_colmap_text.cc fuzz_exr.cc fuzz_inria_cameras.cc fuzz_map_file.cc
   fuzz_pickle.cc fuzz_ply_compressed.cc fuzz_ply_inria.cc fuzz_png.cc fuzz_queries.cc fuzz_results.cc
   fuzz_scaffold_ply.cc fuzz_spz.cc fuzz_torch_unite.cc fuzz_transforms_json.cc)
 set(UGS_FUZZ_TARGETS)
@@ -15,6 +15,7 @@ set(UGS_FUZZ_LIBS_fuzz_cfg_args ugs_formats_scaffold)
 set(UGS_FUZZ_LIBS_fuzz_colmap_binary ugs_formats_cameras)
 set(UGS_FUZZ_LIBS_fuzz_colmap_text ugs_formats_cameras)
 set(UGS_FUZZ_LIBS_fuzz_exr ugs_formats_cameras)
+set(UGS_FUZZ_LIBS_fuzz_inria_cameras ugs_formats_cameras)
 set(UGS_FUZZ_LIBS_fuzz_map_file ugs_formats_map ZLIB::ZLIB TBB::tbb)
 set(UGS_FUZZ_LIBS_fuzz_pickle ugs_formats_scaffold)
 set(UGS_FUZZ_LIBS_fuzz_ply_compressed ugs_formats_splats)

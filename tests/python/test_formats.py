@@ -68,6 +68,16 @@ def test_camera_is_validated():
     np.testing.assert_allclose(camera.K(), [[300, 0, 159.5], [0, 300, 119.5], [0, 0, 1]])
     with pytest.raises(ValueError, match="f"):
         ugs.Camera(320, 240, 0.0, 300.0, 159.5, 119.5)
+    rational = ugs.Camera(320, 240, 300.0, 300.0, 159.5, 119.5, distortion=(0.1, 0.01, 0, 0, 0, 0.05, 0, 0))
+    assert rational.distortion == [0.1, 0.01, 0, 0, 0, 0.05, 0, 0]
+    fisheye = ugs.Camera(320, 240, 300.0, 300.0, 159.5, 119.5, distortion=(0.1, 0.01, 0, 0),
+                         distortion_model="fisheye")
+    assert fisheye.distortion_model == "fisheye" and fisheye.distortion == [0.1, 0.01, 0, 0]
+    assert fisheye.without_distortion().distortion_model == "radial-tangential"
+    with pytest.raises(ValueError, match="fisheye takes"):
+        ugs.Camera(320, 240, 300.0, 300.0, 159.5, 119.5, distortion=(0.1, 0, 0, 0, 0), distortion_model="fisheye")
+    with pytest.raises(ValueError, match="distortion_model"):
+        ugs.Camera(320, 240, 300.0, 300.0, 159.5, 119.5, distortion_model="kannala")
 
 
 def test_read_image(scene):

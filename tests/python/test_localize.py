@@ -138,5 +138,10 @@ def test_bad_arguments_raise(localizer, queries):
         localizer.refine(ugs.read_image(query.image_path), query.camera, [], o)
     with pytest.raises(ValueError):
         ugs.LocalizeOptions.named("no-such-config")
+    scaled = options()
+    scaled.scale_distances_to_map_units(4.0)  # ugs-loc --units-per-metre 4
+    assert scaled.ok_max_centre_sigma == pytest.approx(4 * options().ok_max_centre_sigma)
+    scaled.disable_uncertainty_weights()
+    assert scaled.beta == 0
     with pytest.raises(ugs.FormatError, match="absent.vdb"):
         ugs.Localizer("/nonexistent/absent.vdb")

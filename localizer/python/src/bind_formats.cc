@@ -16,13 +16,45 @@
 namespace ugs::python {
 namespace {
 
+// The Python tuple of each model: radial-tangential (k1, k2, p1, p2, k3) or,
+// with the rational terms, (k1, k2, p1, p2, k3, k4, k5, k6); fisheye its own
+// four, (k1, k2, k3, k4), as COLMAP's OPENCV_FISHEYE and cv::fisheye list them.
+Distortion DistortionFrom(const std::vector<double>& d, const std::string& model) {
+  Distortion out;
+  if (model == "fisheye") {
+    if (d.size() != 4) throw std::invalid_argument("distortion: a fisheye takes (k1, k2, k3, k4), got " +
+                                                   std::to_string(d.size()) + " values");
+    out.model = DistortionModel::kFisheye;
+    out.k1 = d[0], out.k2 = d[1], out.k3 = d[2], out.k4 = d[3];
+    return out;
+  }
+  if (model != "radial-tangential")
+    throw std::invalid_argument("distortion_model: \"" + model + "\" (radial-tangential or fisheye)");
+  if (d.size() != 5 && d.size() != 8)
+    throw std::invalid_argument("distortion: radial-tangential takes (k1, k2, p1, p2, k3[, k4, k5, k6]), got " +
+                                std::to_string(d.size()) + " values");
+  out.k1 = d[0], out.k2 = d[1], out.p1 = d[2], out.p2 = d[3], out.k3 = d[4];
+  if (d.size() == 8) out.k4 = d[5], out.k5 = d[6], out.k6 = d[7];
+  return out;
+}
+
+std::vector<double> DistortionTuple(const Distortion& d) {
+  if (d.IsFisheye()) return {d.k1, d.k2, d.k3, d.k4};
+  if (d.IsRational()) return {d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6};
+  return {d.k1, d.k2, d.p1, d.p2, d.k3};
+}
+
 std::string CameraRepr(const PinholeCamera& c) {
   std::ostringstream s;
   s << "ugs.Camera(width=" << c.width << ", height=" << c.height << ", fx=" << c.fx << ", fy=" << c.fy
     << ", cx=" << c.cx << ", cy=" << c.cy;
-  if (!c.distortion.IsZero())
-    s << ", distortion=(" << c.distortion.k1 << ", " << c.distortion.k2 << ", " << c.distortion.p1 << ", "
-      << c.distortion.p2 << ", " << c.distortion.k3 << ")";
+  if (!c.distortion.IsZero()) {
+    s << ", distortion=(";
+    const std::vector<double> d = DistortionTuple(c.distortion);
+    for (std::size_t i = 0; i < d.size(); ++i) s << (i ? ", " : "") << d[i];
+    s << ")";
+    if (c.distortion.IsFisheye()) s << ", distortion_model='fisheye'";
+  }
   return s.str() + ")";
 }
 
@@ -38,9 +70,10 @@ std::string PoseRepr(const Rigid3d& p) {
 void BindCamera(py::module_& m) {
   py::class_<PinholeCamera>(m, "Camera",
                             "A pinhole camera, cx, cy in the project's convention (the first pixel's centre at 0, "
-                            "docs/conventions.md), with optional OpenCV radial-tangential distortion")
+                            "docs/conventions.md), with optional OpenCV distortion: radial-tangential (k1, k2, p1, "
+                            "p2, k3[, k4, k5, k6]) or fisheye (k1, k2, k3, k4)")
       .def(py::init([](int width, int height, double fx, double fy, double cx, double cy,
-                       const std::array<double, 5>& distortion) {
+                       const std::vector<double>& distortion, const std::string& distortion_model) {
              PinholeCamera c;
              c.width = width;
              c.height = height;
@@ -48,27 +81,25 @@ void BindCamera(py::module_& m) {
              c.fy = fy;
              c.cx = cx;
              c.cy = cy;
-             c.distortion = {distortion[0], distortion[1], distortion[2], distortion[3], distortion[4]};
+             c.distortion = DistortionFrom(distortion, distortion_model);
              if (std::string e = c.Validate(); !e.empty()) throw std::invalid_argument("Camera: " + e);
              return c;
            }),
            py::arg("width"), py::arg("height"), py::arg("fx"), py::arg("fy"), py::arg("cx"), py::arg("cy"),
-           py::arg("distortion") = std::array<double, 5>{0, 0, 0, 0, 0},
-           "distortion: (k1, k2, p1, p2, k3)")
+           py::arg("distortion") = std::vector<double>{0, 0, 0, 0, 0},
+           py::arg("distortion_model") = "radial-tangential")
       .def_readwrite("width", &PinholeCamera::width)
       .def_readwrite("height", &PinholeCamera::height)
       .def_readwrite("fx", &PinholeCamera::fx)
       .def_readwrite("fy", &PinholeCamera::fy)
       .def_readwrite("cx", &PinholeCamera::cx)
       .def_readwrite("cy", &PinholeCamera::cy)
-      .def_property(
-          "distortion",
-          [](const PinholeCamera& c) {
-            const Distortion& d = c.distortion;
-            return std::array<double, 5>{d.k1, d.k2, d.p1, d.p2, d.k3};
-          },
-          [](PinholeCamera& c, const std::array<double, 5>& d) { c.distortion = {d[0], d[1], d[2], d[3], d[4]}; },
-          "(k1, k2, p1, p2, k3)")
+      .def_property_readonly(
+          "distortion", [](const PinholeCamera& c) { return DistortionTuple(c.distortion); },
+          "radial-tangential: (k1, k2, p1, p2, k3), with (k4, k5, k6) when rational; fisheye: (k1, k2, k3, k4)")
+      .def_property_readonly(
+          "distortion_model", [](const PinholeCamera& c) { return DistortionModelName(c.distortion.model); },
+          "'radial-tangential' or 'fisheye'")
       .def("K", &PinholeCamera::K, "The 3x3 intrinsic matrix")
       .def("validate", &PinholeCamera::Validate, "Empty when usable, else why not")
       .def("without_distortion", &PinholeCamera::WithoutDistortion,

@@ -52,7 +52,10 @@ void BindOptions(py::module_& m) {
       .def("disable_uncertainty_weights", &DisableUncertaintyWeights, "Ablation: beta = 0, uniform weights")
       .def("disable_monte_carlo", &DisableMonteCarloRefinement,
            "Ablation: one particle and one iteration (the configuration's last)")
-      .def("scale_distances_to_map_units", &ScaleDistancesToMapUnits, py::arg("map_units_per_metre"),
+      .def(
+          "scale_distances_to_map_units",
+          [](LocalizeOptions& o, double map_units_per_metre) { ScaleDistancesToMapUnits(map_units_per_metre, &o); },
+          py::arg("map_units_per_metre"),
            "For a map in units other than metres (COLMAP's): the configuration's distances are metres")
       .def("validate", &LocalizeOptions::Validate, "Empty when valid, else a sentence naming the field and value");
   EnumProperty(options, "uncertainty", &LocalizeOptions::uncertainty_composite, &UncertaintyCompositeName,
