@@ -37,10 +37,8 @@ typename Json::parser_callback_t DepthLimit(const std::string& path) {
   };
 }
 
-}  // namespace
-
-template <typename Json>
-Json ParseFile(const std::string& path) {
+// The file opened for reading, refused beyond kMaxJsonBytes.
+std::ifstream OpenJsonFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FormatError(path, "file", "cannot be opened for reading");
   std::error_code error;
@@ -50,6 +48,14 @@ Json ParseFile(const std::string& path) {
                       std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
                           " bytes)");
   }
+  return in;
+}
+
+}  // namespace
+
+template <typename Json>
+Json ParseFile(const std::string& path) {
+  std::ifstream in = OpenJsonFile(path);
   try {
     return Json::parse(in, DepthLimit<Json>(path));
   } catch (const nlohmann::json::exception& e) {  // syntax, or a number beyond double range
@@ -76,15 +82,7 @@ bool IsNonFiniteToken(const nlohmann::json& value) {
 }
 
 nlohmann::json ReadPythonJsonFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw FormatError(path, "file", "cannot be opened for reading");
-  std::error_code error;
-  const std::uintmax_t size = std::filesystem::file_size(path, error);
-  if (!error && size > kMaxJsonBytes) {
-    throw FormatError(path, "file",
-                      std::to_string(size) + " bytes (JSON files are read up to " + std::to_string(kMaxJsonBytes) +
-                          " bytes)");
-  }
+  std::ifstream in = OpenJsonFile(path);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   // Outside strings, quote the tokens; inside, copy (escapes included).
   std::string quoted;

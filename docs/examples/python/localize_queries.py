@@ -16,8 +16,8 @@ import ugs
 
 
 def main(map_path, queries_path, results_path):
-    localizer = ugs.Localizer(map_path)
-    scene_map = ugs.Map(map_path)  # for the renders below
+    scene_map = ugs.Map(map_path)  # read once: the renders below and the Localizer
+    localizer = ugs.Localizer(scene_map)
     options = ugs.LocalizeOptions.named("default")
     options.seed = 1
     results = ugs.ResultSet()

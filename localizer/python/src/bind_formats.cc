@@ -208,11 +208,7 @@ void BindResults(py::module_& m) {
       .def_readwrite("covariance", &QueryResult::covariance, "6x6 (rotation [rad], camera centre [m]) or None")
       .def_property(
           "stage_times",
-          [](const QueryResult& r) {
-            py::dict d;
-            for (const StageTime& s : r.stage_times) d[py::str(s.stage)] = s.ms;
-            return d;
-          },
+          [](const QueryResult& r) { return StageTimesDict(r.stage_times); },
           [](QueryResult& r, const py::dict& d) {
             r.stage_times.clear();
             for (const auto& [k, v] : d) r.stage_times.push_back({py::cast<std::string>(k), py::cast<double>(v)});

@@ -110,11 +110,7 @@ void BindResult(py::module_& m) {
                     "The retrieval index's view the pose descends from (empty: a prior)")
       .def_property_readonly(
           "stage_times",
-          [](const LocalizeResult& r) {
-            py::dict d;
-            for (const StageTime& s : r.stage_times) d[py::str(s.stage)] = s.ms;
-            return d;
-          },
+          [](const LocalizeResult& r) { return StageTimesDict(r.stage_times); },
           "stage -> milliseconds")
       .def_property_readonly(
           "correspondences", [](const LocalizeResult& r) { return CorrespondenceArrays(r.correspondences); },

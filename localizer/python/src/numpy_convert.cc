@@ -52,4 +52,10 @@ py::array_t<float> ArrayFromPlanar(const std::vector<float>& values, int width, 
   return array;
 }
 
+py::dict StageTimesDict(const std::vector<StageTime>& stage_times) {
+  py::dict d;
+  for (const StageTime& s : stage_times) d[py::str(s.stage)] = s.ms;
+  return d;
+}
+
 }  // namespace ugs::python

@@ -1,5 +1,6 @@
-// numpy <-> the runtime's types: images, poses, fixed-size matrices. Copies,
-// never views: what a caller passes may change or die after the call.
+// numpy and Python <-> the runtime's types: images, planar buffers, stage
+// times. Copies, never views: what a caller passes may change or die after
+// the call.
 #pragma once
 
 #include <pybind11/numpy.h>
@@ -8,6 +9,7 @@
 #include <vector>
 
 #include "ugs/formats/image.h"
+#include "ugs/formats/results.h"
 
 namespace ugs::python {
 
@@ -24,5 +26,8 @@ py::array_t<float> ArrayFromImage(const Image& image);
 
 // A planar buffer of width * height * channels floats as H x W (x C).
 py::array_t<float> ArrayFromPlanar(const std::vector<float>& values, int width, int height, int channels);
+
+// Stage name -> milliseconds, in pipeline order (a dict keeps insertion order).
+py::dict StageTimesDict(const std::vector<StageTime>& stage_times);
 
 }  // namespace ugs::python
