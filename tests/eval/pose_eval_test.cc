@@ -2,8 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -188,6 +190,97 @@ TEST(PoseEvalTest, MediansAndRecallsWithMissingAndFailedResults) {
   EXPECT_EQ(report.median_stage_ms[0].stage, "render");
   EXPECT_DOUBLE_EQ(report.median_stage_ms[0].ms, 11.0);  // 10.5 11 11 11 13 18 30
   EXPECT_EQ(report.median_stage_ms[1].stage, "pnp");
+}
+
+TEST(PoseEvalTest, CountsRefinedPosesFartherThanTheirPrior) {
+  const Fixture f;
+  const EvalReport report = Evaluate(f.queries, f.results);
+  // Priors 4/1, 8/2, 12/3, 30/4, 50/5, 70/6 (cm/deg). Poses other than the
+  // prior itself: q0 0.5/0.5 (closer), q1 3/1 (closer), q2 8/3 (low
+  // confidence, as far in rotation: a tie is not farther), q5 20/10 (ok,
+  // farther in rotation, from a retrieved view). q3 failed returns its
+  // prior: not counted.
+  EXPECT_EQ(report.counts.refined_farther_than_prior, 1u);
+  EXPECT_EQ(report.counts.ok_farther_than_prior, 1u);
+  EXPECT_EQ(report.counts.ok_from_retrieved_view_farther_than_prior, 1u);
+  EXPECT_TRUE(report.rows[5].farther_than_prior);
+  EXPECT_FALSE(report.rows[0].farther_than_prior);
+  EXPECT_FALSE(report.rows[3].farther_than_prior);
+  // Farther in either error counts.
+  EXPECT_TRUE(FartherThanPrior({0.01, 0.3}, {0.05, 0.2}));
+  EXPECT_TRUE(FartherThanPrior({0.06, 0.1}, {0.05, 0.2}));
+  EXPECT_FALSE(FartherThanPrior({0.05, 0.2}, {0.05, 0.2}));
+}
+
+TEST(PoseEvalTest, CovarianceFrameErrorIsTheCovariancesParameters) {
+  // ugs/pnp/absolute_pose.h: R' = Exp(dw) R (dw in the camera frame), c' = c + dc.
+  const Rigid3d estimate = SomePose(3);
+  const Eigen::Vector3d dw(0.002, -0.001, 0.003), dc(0.01, 0.02, -0.005);
+  Rigid3d truth;
+  truth.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(dw.norm(), dw.normalized())) * estimate.rotation;
+  truth.translation = -(truth.rotation * (CameraCentreInWorld(estimate) + dc));
+  const Eigen::Matrix<double, 6, 1> e = CovarianceFrameError(estimate, truth);
+  EXPECT_LT((e.head<3>() - dw).norm(), 1e-12);
+  EXPECT_LT((e.tail<3>() - dc).norm(), 1e-12);
+  EXPECT_LT(CovarianceFrameError(truth, truth).norm(), 1e-15);
+}
+
+TEST(PoseEvalTest, ChiSquareQuantilesOfSixDegrees) {
+  // Tables of the chi-square distribution, 6 degrees of freedom.
+  EXPECT_NEAR(ChiSquare6Quantile(0.5), 5.3481, 1e-4);
+  EXPECT_NEAR(ChiSquare6Quantile(0.9), 10.6446, 1e-4);
+  EXPECT_NEAR(ChiSquare6Quantile(0.95), 12.5916, 1e-4);
+  EXPECT_NEAR(ChiSquare6Quantile(0.99), 16.8119, 1e-4);
+  EXPECT_THROW(ChiSquare6Quantile(0), std::invalid_argument);
+  EXPECT_THROW(ChiSquare6Quantile(1), std::invalid_argument);
+}
+
+TEST(PoseEvalTest, ErrorsDrawnFromTheirCovarianceAreCalibrated) {
+  // 2000 ok poses whose errors are drawn from the covariance they report:
+  // each level's ellipsoid holds that share of them. Twice the errors (a
+  // covariance 4x too small) put far fewer inside.
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal;
+  for (double scale : {1.0, 2.0}) {
+    QuerySet queries;
+    ResultSet results;
+    for (int i = 0; i < 2000; ++i) {
+      Query query = MakeQuery("q" + std::to_string(i), i % 5, 5, 1);
+      Eigen::Matrix<double, 6, 6> a = Eigen::Matrix<double, 6, 6>::Random();
+      const Eigen::Matrix<double, 6, 6> covariance = 1e-6 * (a * a.transpose() + Eigen::Matrix<double, 6, 6>::Identity());
+      Eigen::Matrix<double, 6, 1> z;
+      for (int k = 0; k < 6; ++k) z[k] = normal(rng);
+      const Eigen::Matrix<double, 6, 6> l = Eigen::LLT<Eigen::Matrix<double, 6, 6>>(covariance).matrixL();
+      const Eigen::Matrix<double, 6, 1> e = scale * (l * z);
+      // The estimate is the truth moved by -e (CovarianceFrameError(estimate, truth) = e).
+      const Rigid3d& truth = *query.ground_truth;
+      const Eigen::Vector3d dw = e.head<3>();
+      QueryResult result;
+      result.name = query.name;
+      result.status = QueryStatus::kOk;
+      result.pose_source = PoseSource::kPnp;
+      result.cam_from_world.rotation =
+          Eigen::Quaterniond(Eigen::AngleAxisd(dw.norm(), dw.normalized())).conjugate() * truth.rotation;
+      result.cam_from_world.translation =
+          -(result.cam_from_world.rotation * (CameraCentreInWorld(truth) - Eigen::Vector3d(e.tail<3>())));
+      result.covariance = covariance;
+      queries.queries.push_back(std::move(query));
+      results.results.push_back(std::move(result));
+    }
+    const CovarianceCalibration c = Evaluate(queries, results).calibration;
+    ASSERT_EQ(c.poses, 2000u);
+    ASSERT_EQ(c.levels.size(), c.inside.size());
+    for (std::size_t k = 0; k < c.levels.size(); ++k) {
+      if (scale == 1.0) {
+        EXPECT_NEAR(c.inside[k], c.levels[k], 0.03) << c.levels[k];
+      } else {
+        EXPECT_LT(c.inside[k], c.levels[k] - 0.1) << c.levels[k];
+      }
+    }
+    if (scale == 1.0) {
+      EXPECT_NEAR(c.median_mahalanobis_sq, 5.35, 0.4);
+    }
+  }
 }
 
 TEST(PoseEvalTest, MostlyMissingGivesInfiniteMedian) {

@@ -29,7 +29,8 @@ struct EvalCommandOptions {
 };
 
 // The world scaled by 1 / units_per_metre (camera centres, hence every
-// cam_from_world translation): errors and thresholds then read in metres.
+// cam_from_world translation, and the covariances' centre blocks): errors
+// and thresholds then read in metres.
 void ScaleWorld(double units_per_metre, QuerySet* queries) {
   for (Query& q : queries->queries) {
     if (q.ground_truth) q.ground_truth->translation /= units_per_metre;
@@ -37,7 +38,13 @@ void ScaleWorld(double units_per_metre, QuerySet* queries) {
   }
 }
 void ScaleWorld(double units_per_metre, ResultSet* results) {
-  for (QueryResult& r : results->results) r.cam_from_world.translation /= units_per_metre;
+  Eigen::Matrix<double, 6, 1> scale;
+  scale << 1, 1, 1, 1 / units_per_metre, 1 / units_per_metre, 1 / units_per_metre;
+  for (QueryResult& r : results->results) {
+    r.cam_from_world.translation /= units_per_metre;
+    // The camera centre's block is in world units too.
+    if (r.covariance) *r.covariance = scale.asDiagonal() * *r.covariance * scale.asDiagonal();
+  }
 }
 
 // A column label: the run's config, or the file's stem when that is empty or

@@ -86,6 +86,31 @@ std::string CountsLine(const EvalCounts& c) {
   return text.str();
 }
 
+// "2 of 13 (ok: 1)": refined poses farther from the truth than their prior.
+std::string TrustLine(const EvalReport& report) {
+  const EvalCounts& c = report.counts;
+  std::ostringstream text;
+  text << "trust: " << c.refined_farther_than_prior << " refined poses farther from the truth than their prior, "
+       << c.ok_farther_than_prior << " of them ok";
+  if (c.ok_from_retrieved_view_farther_than_prior > 0)
+    text << " (" << c.ok_from_retrieved_view_farther_than_prior << " from a retrieved view)";
+  const CovarianceCalibration& cal = report.calibration;
+  text << "; covariance calibration over " << cal.poses << " ok poses:";
+  if (cal.poses == 0) return text.str() + " -";
+  for (std::size_t i = 0; i < cal.levels.size(); ++i)
+    text << " " << Percent(cal.levels[i]) << " % ellipse " << Percent(cal.inside[i]) << " %"
+         << (i + 1 < cal.levels.size() ? "," : "");
+  text << " (median e'C^-1e " << Fixed(cal.median_mahalanobis_sq, 2) << ", calibrated 5.35)";
+  return text.str();
+}
+
+// The share inside the 95 % ellipse, "-" without ok poses with a covariance.
+std::string Inside95(const CovarianceCalibration& c) {
+  for (std::size_t i = 0; i < c.levels.size(); ++i)
+    if (c.levels[i] == 0.95 && c.poses > 0) return Percent(c.inside[i]) + " of " + std::to_string(c.poses);
+  return "-";
+}
+
 std::string TimingLine(const EvalReport& report) {
   std::ostringstream text;
   text << "time: " << Fixed(report.seconds_per_result, 3) << " s per result (total "
@@ -150,6 +175,8 @@ OrderedJson ReportJson(const EvalReport& report) {
                          {"num_inliers", row.num_inliers}};
     entry["error"] = row.has_ground_truth ? ErrorJson(row.error) : OrderedJson(nullptr);
     entry["prior_error"] = row.has_prior ? ErrorJson(row.prior_error) : OrderedJson(nullptr);
+    entry["farther_than_prior"] = row.farther_than_prior;
+    entry["mahalanobis_sq"] = row.mahalanobis_sq >= 0 ? OrderedJson(row.mahalanobis_sq) : OrderedJson(nullptr);
     rows.push_back(std::move(entry));
   }
   return {{"format", "ugs-eval"},
@@ -172,8 +199,16 @@ OrderedJson ReportJson(const EvalReport& report) {
               {"retrieval", c.from_retrieval}}},
             {"from_retrieved_view", c.from_retrieved_view},
             {"ok_from_retrieved_view", c.ok_from_retrieved_view},
-            {"with_prior", c.with_prior}}},
+            {"with_prior", c.with_prior},
+            {"refined_farther_than_prior", c.refined_farther_than_prior},
+            {"ok_farther_than_prior", c.ok_farther_than_prior},
+            {"ok_from_retrieved_view_farther_than_prior", c.ok_from_retrieved_view_farther_than_prior}}},
           {"refined", StatsJson(report.refined, report.thresholds)},
+          {"calibration",
+           {{"poses", report.calibration.poses},
+            {"levels", report.calibration.levels},
+            {"inside", report.calibration.inside},
+            {"median_mahalanobis_sq", report.calibration.median_mahalanobis_sq}}},
           {"prior", StatsJson(report.prior, report.thresholds)},
           {"total_seconds", report.total_seconds},
           {"seconds_per_result", report.seconds_per_result},
@@ -198,6 +233,8 @@ std::string FormatEvalTable(const EvalReport& report) {
   text += TimingLine(report);
   text += '\n';
   if (report.counts.with_ground_truth > 0) {
+    text += TrustLine(report);
+    text += '\n';
     text += "\nworst queries by translation error:\n";
     text += WorstRows(report);
   }
@@ -239,6 +276,8 @@ std::string FormatSideBySide(const std::vector<std::pair<std::string, EvalReport
            std::to_string(r.counts.failed);
   });
   add("missing results", [](const EvalReport& r) { return std::to_string(r.counts.results_missing); });
+  add("ok farther than prior", [](const EvalReport& r) { return std::to_string(r.counts.ok_farther_than_prior); });
+  add("ok inside 95 % ellipse (%)", [](const EvalReport& r) { return Inside95(r.calibration); });
   add("seconds per result", [](const EvalReport& r) { return Fixed(r.seconds_per_result, 3); });
   return Table(rows);
 }

@@ -2,6 +2,8 @@
 #include "ugs/eval/pose_eval.h"
 
 #include <algorithm>
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -62,7 +64,72 @@ std::vector<StageTime> MedianStageTimes(const ResultSet& results) {
   return medians;
 }
 
+// Calibration levels of CovarianceCalibration.
+constexpr double kCalibrationLevels[] = {0.5, 0.68, 0.8, 0.9, 0.95, 0.99};
+
+// P(X <= x) for X ~ chi-square with 6 degrees of freedom (closed form for an
+// even count: 1 - e^(-x/2) (1 + x/2 + (x/2)^2 / 2)).
+double ChiSquare6Cdf(double x) {
+  const double h = 0.5 * x;
+  return 1.0 - std::exp(-h) * (1.0 + h + 0.5 * h * h);
+}
+
+// The prior a result descends from (its prior_index when valid, else the
+// first): the pose the localizer was handed.
+const PosePrior& OwnPrior(const Query& query, const QueryResult& result) {
+  const int i = result.prior_index;
+  return i >= 0 && std::size_t(i) < query.priors.size() ? query.priors[i] : query.priors.front();
+}
+
+CovarianceCalibration Calibration(const std::vector<EvalRow>& rows) {
+  CovarianceCalibration c;
+  std::vector<double> values;
+  for (const EvalRow& row : rows)
+    if (row.found && row.status == QueryStatus::kOk && row.mahalanobis_sq >= 0) values.push_back(row.mahalanobis_sq);
+  c.poses = values.size();
+  for (double level : kCalibrationLevels) {
+    const double radius = ChiSquare6Quantile(level);
+    c.levels.push_back(level);
+    c.inside.push_back(values.empty() ? 0.0
+                                      : double(std::count_if(values.begin(), values.end(),
+                                                             [&](double m) { return m <= radius; })) /
+                                            double(values.size()));
+  }
+  c.median_mahalanobis_sq = values.empty() ? 0.0 : NumpyMedian(values);
+  return c;
+}
+
 }  // namespace
+
+bool FartherThanPrior(const PoseError& pose, const PoseError& prior) {
+  // Rounding is no difference: a tie computed two ways may differ by 1e-15.
+  constexpr double kTie = 1e-9;
+  return pose.translation_m > prior.translation_m + kTie || pose.rotation_deg > prior.rotation_deg + kTie;
+}
+
+Eigen::Matrix<double, 6, 1> CovarianceFrameError(const Rigid3d& estimate_cam_from_world,
+                                                 const Rigid3d& truth_cam_from_world) {
+  const Eigen::Quaterniond delta =
+      truth_cam_from_world.rotation.normalized() * estimate_cam_from_world.rotation.normalized().conjugate();
+  const Eigen::AngleAxisd axis_angle(delta);
+  Eigen::Matrix<double, 6, 1> e;
+  double angle = axis_angle.angle();
+  if (angle > M_PI) angle -= 2 * M_PI;  // the shorter way round
+  e.head<3>() = angle * axis_angle.axis();
+  e.tail<3>() = CameraCentreInWorld(truth_cam_from_world) - CameraCentreInWorld(estimate_cam_from_world);
+  return e;
+}
+
+double ChiSquare6Quantile(double level) {
+  if (!(level > 0 && level < 1)) throw std::invalid_argument("ChiSquare6Quantile: level must be in (0, 1)");
+  double lo = 0, hi = 1;
+  while (ChiSquare6Cdf(hi) < level) hi *= 2;
+  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (ChiSquare6Cdf(mid) < level ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
 
 PoseError ComputePoseError(const Rigid3d& estimate_cam_from_world, const Rigid3d& truth_cam_from_world) {
   PoseError error;
@@ -170,7 +237,22 @@ EvalReport Evaluate(const QuerySet& queries, const ResultSet& results, const std
         ++counts.from_retrieved_view;
         counts.ok_from_retrieved_view += result.status == QueryStatus::kOk;
       }
-      if (row.has_ground_truth) row.error = ComputePoseError(result.cam_from_world, *query.ground_truth);
+      if (row.has_ground_truth) {
+        row.error = ComputePoseError(result.cam_from_world, *query.ground_truth);
+        if (result.covariance) {
+          const Eigen::Matrix<double, 6, 1> e = CovarianceFrameError(result.cam_from_world, *query.ground_truth);
+          const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(*result.covariance);
+          if (ldlt.info() == Eigen::Success && ldlt.isPositive()) row.mahalanobis_sq = e.dot(ldlt.solve(e));
+        }
+        if (!query.priors.empty() && result.pose_source != PoseSource::kPrior) {
+          row.own_prior_error = ComputePoseError(OwnPrior(query, result).cam_from_world, *query.ground_truth);
+          row.farther_than_prior = FartherThanPrior(row.error, row.own_prior_error);
+          counts.refined_farther_than_prior += row.farther_than_prior;
+          counts.ok_farther_than_prior += row.farther_than_prior && result.status == QueryStatus::kOk;
+          counts.ok_from_retrieved_view_farther_than_prior +=
+              row.farther_than_prior && result.status == QueryStatus::kOk && !result.retrieved_view.empty();
+        }
+      }
     } else {
       ++counts.results_missing;
     }
@@ -193,6 +275,7 @@ EvalReport Evaluate(const QuerySet& queries, const ResultSet& results, const std
   counts.with_prior = prior_errors.size();
   report.refined = Statistics(refined_errors, refined_usable, thresholds);
   report.prior = Statistics(prior_errors, std::vector<bool>(prior_errors.size(), true), thresholds);
+  report.calibration = Calibration(report.rows);
   return report;
 }
 

@@ -2,6 +2,7 @@
 // ground truth of its QuerySet (docs/queries.md, "Evaluation").
 #pragma once
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <string>
 #include <utility>
@@ -41,6 +42,23 @@ std::vector<RecallThreshold> ParseRecallThresholds(const std::string& text);
 // Strictly below both bounds, as GS-CPR's and ACE's evaluation scripts count.
 bool WithinThreshold(const PoseError& error, const RecallThreshold& threshold);
 
+// Farther from the truth than the prior, in translation or in rotation
+// (either error larger by more than 1e-9 m or deg, rounding): what a refined
+// pose must never be when it is `ok`.
+bool FartherThanPrior(const PoseError& pose, const PoseError& prior);
+
+// The error of an estimate in its covariance's parameters (ugs/pnp/absolute_pose.h):
+// the rotation as the left perturbation in the camera frame taking the
+// estimate to the truth (R_truth = Exp(dw) R_estimate, radians) and the
+// camera centre's offset in the world (c_truth - c_estimate).
+Eigen::Matrix<double, 6, 1> CovarianceFrameError(const Rigid3d& estimate_cam_from_world,
+                                                 const Rigid3d& truth_cam_from_world);
+
+// The quantile of the chi-square distribution with 6 degrees of freedom:
+// the squared Mahalanobis radius of a 6-D Gaussian's `level` ellipsoid
+// (0.95: 12.59). Throws std::invalid_argument outside (0, 1).
+double ChiSquare6Quantile(double level);
+
 // One row per query, in the order of the QuerySet.
 struct EvalRow {
   std::string name;
@@ -52,7 +70,14 @@ struct EvalRow {
   PoseError error;
   bool has_prior = false;
   PoseError prior_error;  // of the query's first prior (top-1), when it has one
+  // Of the prior the result descends from (its prior_index; else the first),
+  // and whether the returned pose, not the prior itself, is farther off.
+  PoseError own_prior_error;
+  bool farther_than_prior = false;
   int num_inliers = 0;
+  // e^T C^-1 e of the error in the result's covariance (CovarianceFrameError);
+  // negative without a covariance or ground truth.
+  double mahalanobis_sq = -1;
 };
 
 // Accuracy of one set of poses over the queries with ground truth.
@@ -80,6 +105,24 @@ struct EvalCounts {
   // whatever their pose_source; and of them, the ok ones.
   std::size_t from_retrieved_view = 0, ok_from_retrieved_view = 0;
   std::size_t with_prior = 0;         // queries with ground truth and >= 1 prior
+  // Of the results with ground truth and a prior whose pose is not the prior
+  // itself: those farther from the truth than their prior (FartherThanPrior),
+  // the ok ones, and the ok ones refined from a retrieved view.
+  std::size_t refined_farther_than_prior = 0;
+  std::size_t ok_farther_than_prior = 0;
+  std::size_t ok_from_retrieved_view_farther_than_prior = 0;
+};
+
+// Is the covariance honest? Over the ok results with a covariance and
+// ground truth: the share whose error lies inside the covariance's ellipsoid
+// of each level (e^T C^-1 e <= ChiSquare6Quantile(level)); a calibrated
+// covariance puts `level` of them inside.
+struct CovarianceCalibration {
+  std::size_t poses = 0;
+  std::vector<double> levels;  // 0.5, 0.68, 0.8, 0.9, 0.95, 0.99
+  std::vector<double> inside;  // fraction in [0, 1] per level
+  // median of e^T C^-1 e (5.35 for a calibrated covariance); 0 without poses
+  double median_mahalanobis_sq = 0;
 };
 
 struct EvalReport {
@@ -91,6 +134,7 @@ struct EvalReport {
   // The first prior of every query with ground truth and a prior (what the
   // localizer started from); evaluated = counts.with_prior, no prior missing.
   EvalStats prior;
+  CovarianceCalibration calibration;
   std::vector<EvalRow> rows;
   std::vector<std::string> unmatched_results;
   // Cost: total_seconds from the ResultSet, divided by the number of results;
