@@ -169,6 +169,16 @@ void ReexposeQueries(const std::string& folder, const Exposure& exposure, ugs::Q
   }
 }
 
+// At most max images (0: all), evenly spaced over the list, first and last
+// included: a dozen training photos for the self-consistency check.
+std::vector<ugs::PosedImage> EvenlySpaced(const std::vector<ugs::PosedImage>& images, std::size_t max) {
+  if (max == 0 || images.size() <= max) return images;
+  std::vector<ugs::PosedImage> picked;
+  for (std::size_t i = 0; i < max; ++i)
+    picked.push_back(images[max == 1 ? 0 : (i * (images.size() - 1) + (max - 1) / 2) / (max - 1)]);
+  return picked;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -179,7 +189,8 @@ int main(int argc, char** argv) {
   auto* scene = app.add_option("--scene", scene_dir, "a scene written by `ugs-map synth --out DIR` (its query views)");
   auto* cameras = app.add_option("--cameras", cameras_path, "any posed set as ground truth: transforms.json or COLMAP");
   scene->excludes(cameras);
-  app.add_option("--errors-from", spec, "ESTIMATOR/DATASET[/SCENE], e.g. dfnet/7Scenes_pgt or dfnet/Cambridge; or synthetic (no data needed)");
+  app.add_option("--errors-from", spec, "ESTIMATOR/DATASET[/SCENE], e.g. dfnet/7Scenes_pgt or dfnet/Cambridge; synthetic (no data needed); or "
+                 "exact (the priors are the ground truth: the self-consistency check)");
   app.add_option("--data", data_dir, "the shared data folder (or its priors/ folder)")->capture_default_str();
   app.add_option("--scale", options.draw.translation_scale, "scale of the prior's translation error")->capture_default_str();
   app.add_option("--priors-per-query", options.priors_per_query, "priors drawn per query")->capture_default_str();
@@ -206,6 +217,19 @@ int main(int argc, char** argv) {
   app.add_flag("--scale-to-scene", scale_to_scene,
                "scale the translation errors so that, relative to the camera-to-object distance, they are as large "
                "as in the prior dataset (replaces --scale; docs/queries.md)");
+  double scene_distance_m = 0;
+  app.add_option("--scene-distance", scene_distance_m,
+                 "scale the translation errors so that the scene's median camera-to-object distance stands for this "
+                 "many metres: translation x (distance in scene units / this); the same number of scene units per "
+                 "metre then goes to ugs-loc and its eval (replaces --scale and --scale-to-scene; docs/queries.md)");
+  std::size_t max_queries = 0;
+  app.add_option("--max-queries", max_queries,
+                 "at most this many queries, evenly spaced over the images in their order (0: all)")
+      ->capture_default_str();
+  bool no_priors = false;
+  app.add_flag("--no-priors", no_priors,
+               "queries without any prior (ugs-loc then starts from the map's retrieval index); --errors-from is "
+               "then not needed");
   app.add_flag("--stats", stats, "print median / p90 / max of every estimator x dataset x scene and exit");
   CLI11_PARSE(app, argc, argv);
 
@@ -213,11 +237,17 @@ int main(int argc, char** argv) {
     const std::string priors_dir = PriorsDir(data_dir);
     if (stats) return PrintStats(priors_dir);
     if (scene_dir.empty() == cameras_path.empty()) throw std::invalid_argument("give one of --scene or --cameras");
-    if (spec.empty()) throw std::invalid_argument("--errors-from is required");
+    if (no_priors && spec.empty()) spec = ugs::kExactPriorSpec;
+    if (spec.empty()) throw std::invalid_argument("--errors-from is required (or --no-priors)");
     if (out_path.empty()) throw std::invalid_argument("--out is required");
     if (const std::string problem = options.Validate(); !problem.empty()) throw std::invalid_argument(problem);
 
     if (!split_path.empty() && cameras_path.empty()) throw std::invalid_argument("--split goes with --cameras");
+    if (scene_distance_m != 0 && !(scene_distance_m > 0 && std::isfinite(scene_distance_m)))
+      throw std::invalid_argument("--scene-distance must be a positive number of metres, got " +
+                                  std::to_string(scene_distance_m));
+    if (scene_distance_m > 0 && scale_to_scene)
+      throw std::invalid_argument("--scene-distance and --scale-to-scene are two ways to scale: give one");
     if (reexpose_to.empty() != exposure_text.empty())
       throw std::invalid_argument("--reexpose-to and --exposure go together");
     if (!exposure_text.empty()) ParseExposure(exposure_text);  // a bad value fails before any drawing
@@ -236,9 +266,12 @@ int main(int argc, char** argv) {
       images = ugs::ReadSynthSceneQueries(scene_dir);
       for (const ugs::PosedImage& image : images) scene_cameras.push_back(image.cam_from_world);
     }
-    // "synthetic": no data needed (the README's demo on a fresh machine).
+    images = EvenlySpaced(images, max_queries);
+    // "synthetic": no data needed (the README's demo on a fresh machine);
+    // "exact": the priors are the truth (the self-consistency check).
     const ugs::PriorErrorDistribution errors =
         spec == ugs::kSyntheticPriorSpec ? ugs::SyntheticPriorErrors(0.03, 1.0, 1000, options.draw.seed)
+        : spec == ugs::kExactPriorSpec   ? ugs::ExactPriorErrors()
                                          : ugs::LoadPriorErrorDistribution(priors_dir, spec);
     std::printf("errors from %s (%s; %s)\n", errors.Label().c_str(), ugs::ErrorReferenceName(errors.reference),
                 errors.reference_note.c_str());
@@ -253,13 +286,26 @@ int main(int argc, char** argv) {
       for (const auto& d : scale.dataset_distances) std::printf(" %s %.2f m", d.scene.c_str(), d.distance_m);
       std::printf("): translation x %.4g\n", scale.scale);
     }
+    if (scene_distance_m > 0) {
+      const ugs::CameraToObject object = ugs::EstimateCameraToObject(scene_cameras);
+      options.draw.translation_scale = object.median_distance / scene_distance_m;
+      std::printf("  scene distance: camera-to-object distance %.3f units (median over %zu cameras) stands for %.3g m: "
+                  "translation x %.4g\n",
+                  object.median_distance, object.cameras, scene_distance_m, options.draw.translation_scale);
+    }
     ugs::MakeQueriesSummary summary;
     ugs::QuerySet set = ugs::MakeQueriesWithDrawnPriors(images, errors, options, &summary);
+    if (no_priors) {
+      for (ugs::Query& query : set.queries) query.priors.clear();
+      summary.priors = 0;
+      summary.drawn_errors.clear();
+    }
     if (!undistort_to.empty()) UndistortQueries(undistort_to, &set);
     if (!reexpose_to.empty()) ReexposeQueries(reexpose_to, ParseExposure(exposure_text), &set);
     ugs::WriteQueries(out_path, set);
-    PrintDistribution("  drawn (x" + Format("%g", options.draw.translation_scale) + " translation)",
-                      ugs::ComputeErrorStats(summary.drawn_errors));
+    if (!no_priors)
+      PrintDistribution("  drawn (x" + Format("%g", options.draw.translation_scale) + " translation)",
+                        ugs::ComputeErrorStats(summary.drawn_errors));
     std::printf("wrote %s: %zu queries, %zu priors (seed %llu)\n", out_path.c_str(), summary.queries, summary.priors,
                 static_cast<unsigned long long>(options.draw.seed));
     return 0;

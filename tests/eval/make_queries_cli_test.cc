@@ -1,5 +1,5 @@
-// ugs-make-queries as a program: --split, --undistort-to, --reexpose-to, --scale-to-scene
-// and their errors.
+// ugs-make-queries as a program: --split, --undistort-to, --reexpose-to, --scale-to-scene,
+// --scene-distance, --errors-from exact, --max-queries, --no-priors and their errors.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -162,6 +162,59 @@ TEST_F(MakeQueriesCli, ReexposeToWritesReexposedPhotos) {
   EXPECT_NE(alone.err.find("go together"), std::string::npos) << alone.err;
 }
 
+TEST_F(MakeQueriesCli, ExactPriorsAreTheTruthForTheSelfConsistencyCheck) {
+  const std::string q = dir_.File("q.json");
+  const ProgramRun run = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ +
+                                            " --split-list train --errors-from exact --max-queries 3 --out " + q,
+                                        dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const QuerySet set = ReadQueries(q);
+  // 3 of the 4 training photos, evenly spaced, the first and last kept.
+  ASSERT_EQ(set.queries.size(), 3u);
+  EXPECT_EQ(set.queries[0].name, "images/0.png");
+  EXPECT_EQ(set.queries[1].name, "images/3.png");
+  EXPECT_EQ(set.queries[2].name, "images/4.png");
+  for (const Query& query : set.queries) {
+    ASSERT_EQ(query.priors.size(), 1u);
+    EXPECT_EQ(query.priors[0].cam_from_world.rotation.coeffs(), query.ground_truth->rotation.coeffs());
+    EXPECT_EQ(query.priors[0].cam_from_world.translation, query.ground_truth->translation);
+  }
+}
+
+TEST_F(MakeQueriesCli, NoPriorsAndSceneDistance) {
+  const std::string q = dir_.File("q.json");
+  ProgramRun run = RunMakeQueries("--cameras " + transforms_ + " --no-priors --out " + q, dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  QuerySet set = ReadQueries(q);
+  ASSERT_EQ(set.queries.size(), 6u);
+  for (const Query& query : set.queries) EXPECT_TRUE(query.priors.empty());
+
+  // The ring's cameras stand 3 units (and a little height) from the origin
+  // they look at: --scene-distance 1.5 makes that 1.5 m, the scale the
+  // localizer and the eval then take, and the priors' translations follow.
+  run = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --scene-distance 1.5 --seed 2 --out " + q,
+                       dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const std::size_t at = run.out.find("translation x ");
+  ASSERT_NE(at, std::string::npos) << run.out;
+  const double scale = std::stod(run.out.substr(at + 14));
+  EXPECT_GT(scale, 1.9);
+  EXPECT_LT(scale, 2.2);
+  const ProgramRun unscaled = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --seed 2 --out " +
+                                                 dir_.File("q1.json"),
+                                             dir_);
+  ASSERT_EQ(unscaled.exit_code, 0) << unscaled.err;
+  set = ReadQueries(q);
+  const QuerySet one = ReadQueries(dir_.File("q1.json"));
+  for (std::size_t i = 0; i < set.queries.size(); ++i) {
+    const auto offset = [](const Query& query) {
+      return (CameraCentreInWorld(query.priors[0].cam_from_world) - CameraCentreInWorld(*query.ground_truth)).norm();
+    };
+    // The printed scale has four significant digits.
+    EXPECT_NEAR(offset(set.queries[i]), scale * offset(one.queries[i]), 1e-3 * offset(set.queries[i]));
+  }
+}
+
 TEST_F(MakeQueriesCli, BadSplitsAndScalesAreOneLineErrors) {
   const std::string q = dir_.File("q.json");
   std::ofstream(dir_.File("bad_split.json")) << R"({"train": ["images/0.png"], "test": ["images/9.png"]})";
@@ -175,6 +228,15 @@ TEST_F(MakeQueriesCli, BadSplitsAndScalesAreOneLineErrors) {
   run = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --scale-to-scene --out " + q, dir_);
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("ground-truth cameras"), std::string::npos) << run.err;
+
+  run = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --scene-distance -2 --out " + q, dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("--scene-distance"), std::string::npos) << run.err;
+  run = RunMakeQueries("--cameras " + transforms_ + " --errors-from synthetic --scene-distance 1 --scale-to-scene --out " +
+                           q,
+                       dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("--scale-to-scene"), std::string::npos) << run.err;
 
   run = RunMakeQueries("--cameras " + transforms_ + " --split " + split_ + " --split-list validation "
                        "--errors-from synthetic --out " + q,

@@ -293,4 +293,15 @@ PriorErrorDistribution SyntheticPriorErrors(double median_translation_m, double 
   return d;
 }
 
+PriorErrorDistribution ExactPriorErrors() {
+  PriorErrorDistribution d;
+  d.estimator = "exact";
+  d.dataset = "truth";
+  d.reference_note = "no error: the priors are the ground-truth poses";
+  PriorError e;
+  e.name = "exact";
+  d.errors.push_back(e);  // identity prior_from_truth, zero magnitudes
+  return d;
+}
+
 }  // namespace ugs

@@ -158,4 +158,11 @@ inline constexpr const char* kSyntheticPriorSpec = "synthetic";
 PriorErrorDistribution SyntheticPriorErrors(double median_translation_m, double median_rotation_deg,
                                             std::size_t count, uint64_t seed);
 
+// No error at all: every prior is its query's ground truth. The
+// self-consistency check (docs/localization.md, "Imperfect maps"): training
+// photos localized from the very poses the map was trained with, which a
+// perfect localizer hands back. Labelled "exact/truth".
+inline constexpr const char* kExactPriorSpec = "exact";
+PriorErrorDistribution ExactPriorErrors();
+
 }  // namespace ugs
