@@ -26,9 +26,11 @@ struct Expectation {
   std::size_t min_matches;
 };
 
-void CheckAgreement(const Pair& p, FeatureType type, std::size_t min_matches, const std::string& what) {
+void CheckAgreement(const Pair& p, FeatureType type, std::size_t min_matches, const std::string& what,
+                    int sift_upsample_max_width = FeatureOptions{}.sift_upsample_max_width) {
   FeatureOptions f;
   f.type = type;
+  f.sift_upsample_max_width = sift_upsample_max_width;
   const Features q = DetectFeatures(p.query, f), r = DetectFeatures(p.render, f);
   const auto matches = MatchFeatures(q, r, MatchOptions());
   const double agreeing = test::FractionAgreeing(matches, p.H, 2.0);
@@ -49,12 +51,14 @@ TEST(ImageMatching, WarpedTextureAt256AgreesWithTheHomography) {
 }
 
 TEST(ImageMatching, WarpedTextureAt512AgreesWithTheHomography) {
-  // 512 px is past sift_upsample_max_width: the half-size detection path.
+  // 512 px is within the default sift_upsample_max_width: SIFT's doubled octave.
   const Pair p = WarpedPair(512, 384, 22);
   for (Expectation e : {Expectation{FeatureType::kRootSift, 300}, Expectation{FeatureType::kOrb, 200},
                         Expectation{FeatureType::kAkaze, 100}}) {
     CheckAgreement(p, e.type, e.min_matches, std::string(FeatureTypeName(e.type)) + " 512x384");
   }
+  // Past it: the half-size detection path.
+  CheckAgreement(p, FeatureType::kRootSift, 300, "rootsift 512x384, half-size detection", 320);
 }
 
 TEST(ImageMatching, SmallShiftOfARealPhoto) {

@@ -44,9 +44,12 @@ struct FeatureOptions {
   // costs four times the work. Images wider than this are detected without
   // the doubled octave (OpenCV 4.6 has no switch: the keypoints are detected
   // on the half-size image, whose doubled octave is a native-size one, and
-  // the descriptors computed on the full image). Measured in
-  // docs/matching.md; 0 never doubles.
-  int sift_upsample_max_width = 320;
+  // the descriptors computed on the full image). 640 keeps it at the
+  // localizer's 512 px working size (any aspect ratio): on real photos
+  // against imperfect maps its finer keypoints are what the pose's accuracy
+  // rests on (snowmiku: -25 to -50 % rotation error; docs/matching.md); 0
+  // never doubles.
+  int sift_upsample_max_width = 640;
 
   // ORB.
   int orb_fast_threshold = 20;
