@@ -426,7 +426,7 @@ int main(int argc, char** argv) {
   if (particle_sweep) {
     for (int m : {2, 4, 8, 16}) {
       ugs::LocalizeOptions o = ugs::NamedLocalizeConfig("default");
-      o.num_particles = m;
+      ugs::SetParticles(m, &o);
       variants.push_back({"M=" + std::to_string(m), o});
     }
   }

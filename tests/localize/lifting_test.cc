@@ -32,6 +32,23 @@ GaussianCloud Wall(double z, double half_extent, double spacing) {
   return cloud;
 }
 
+// Both clouds in one.
+GaussianCloud Joined(const GaussianCloud& a, const GaussianCloud& b) {
+  GaussianCloud both;
+  both.sh_degree = 0;
+  both.resize(a.size() + b.size());
+  std::size_t i = 0;
+  for (const GaussianCloud* part : {&a, &b})
+    for (std::size_t j = 0; j < part->size(); ++j, ++i) {
+      for (int k = 0; k < 3; ++k) both.means[3 * i + k] = part->means[3 * j + k];
+      for (int k = 0; k < 3; ++k) both.log_scales[3 * i + k] = part->log_scales[3 * j + k];
+      for (int k = 0; k < 4; ++k) both.rotations[4 * i + k] = part->rotations[4 * j + k];
+      both.opacity_logits[i] = part->opacity_logits[j];
+      for (int k = 0; k < 3; ++k) both.sh[3 * i + k] = part->sh[3 * j + k];
+    }
+  return both;
+}
+
 PinholeCamera TestCamera() {
   PinholeCamera camera;
   camera.width = 96;
@@ -120,18 +137,7 @@ TEST(Lifting, DoesNotInterpolateAcrossDepthEdges) {
   GaussianCloud near_wall = Wall(1.0, 0.5, 0.01);
   for (std::size_t i = 0; i < near_wall.size(); ++i) near_wall.means[3 * i] -= 0.5f;  // left half, x < 0
   GaussianCloud far_wall = Wall(3.0, 4.0, 0.04);
-  GaussianCloud both;
-  both.sh_degree = 0;
-  both.resize(near_wall.size() + far_wall.size());
-  std::size_t i = 0;
-  for (const GaussianCloud* part : {&near_wall, &far_wall})
-    for (std::size_t j = 0; j < part->size(); ++j, ++i) {
-      for (int k = 0; k < 3; ++k) both.means[3 * i + k] = part->means[3 * j + k];
-      for (int k = 0; k < 3; ++k) both.log_scales[3 * i + k] = part->log_scales[3 * j + k];
-      for (int k = 0; k < 4; ++k) both.rotations[4 * i + k] = part->rotations[4 * j + k];
-      both.opacity_logits[i] = part->opacity_logits[j];
-      for (int k = 0; k < 3; ++k) both.sh[3 * i + k] = part->sh[3 * j + k];
-    }
+  const GaussianCloud both = Joined(near_wall, far_wall);
   const RenderResult render = Render(both, camera, Rigid3d());
   const RenderedGeometry geometry = RenderedGeometry::FromRender(render, LiftingDepth::kMedian);
   LiftingOptions options;
@@ -142,6 +148,37 @@ TEST(Lifting, DoesNotInterpolateAcrossDepthEdges) {
     EXPECT_TRUE(std::abs(lifted.depth - 1.0) < 1e-3 || std::abs(lifted.depth - 3.0) < 1e-3)
         << "u " << u << " depth " << lifted.depth;
   }
+}
+
+TEST(Lifting, GatesPixelsWhoseTwoDepthsDisagree) {
+  // A faint veil (a floater layer) at depth 1 over the left half, in front
+  // of an opaque wall at 3: there the veil leaves T above 0.5, so the median
+  // depth is the wall's while the expected depth is pulled towards 1.
+  const PinholeCamera camera = TestCamera();
+  GaussianCloud veil = Wall(1.0, 0.5, 0.01);
+  for (std::size_t i = 0; i < veil.size(); ++i) {
+    veil.means[3 * i] -= 0.55f;
+    veil.opacity_logits[i] = -3.5f;  // the overlapping discs add up to an alpha of about 0.2
+  }
+  const RenderResult render = Render(Joined(veil, Wall(3.0, 4.0, 0.04)), camera, Rigid3d());
+  const RenderedGeometry geometry = RenderedGeometry::FromRender(render, LiftingDepth::kMedian);
+  LiftingOptions options;
+  LiftedPoint lifted;
+  const Eigen::Vector2d behind_veil(20, 36), clear(80, 36);
+  const std::size_t veiled = 36 * camera.width + 20;
+  ASSERT_NEAR(render.depth_median[veiled], 3.0, 1e-3);
+  ASSERT_LT(render.depth[veiled], 2.9) << "the test needs the veil to pull the expected depth";
+  EXPECT_TRUE(LiftPixel(behind_veil, geometry, camera, Rigid3d(), options, &lifted)) << "no gate by default";
+  EXPECT_NEAR(lifted.depth, 3.0, 1e-3);
+  options.max_depth_disagreement = 0.02;
+  EXPECT_FALSE(LiftPixel(behind_veil, geometry, camera, Rigid3d(), options, &lifted));
+  EXPECT_TRUE(LiftPixel(clear, geometry, camera, Rigid3d(), options, &lifted));
+  // The gate reads the other depth whichever one is lifted.
+  const RenderedGeometry expected = RenderedGeometry::FromRender(render, LiftingDepth::kExpected);
+  EXPECT_FALSE(LiftPixel(behind_veil, expected, camera, Rigid3d(), options, &lifted));
+  EXPECT_TRUE(LiftPixel(clear, expected, camera, Rigid3d(), options, &lifted));
+  options.max_depth_disagreement = -0.1;
+  EXPECT_NE(options.Validate().find("max_depth_disagreement"), std::string::npos);
 }
 
 TEST(Lifting, OptionsValidateAndParse) {

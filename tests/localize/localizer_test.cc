@@ -4,12 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
-
-#include <cmath>
 
 #include "small_scene.h"
 #include "ugs/localize/particles.h"
@@ -266,6 +265,65 @@ TEST(Localizer, PosesWithoutOkEvidenceMustBeBetterSupportedThanThePrior) {
   o = Quick("default");
   o.support_width = 4;
   EXPECT_NE(o.Validate().find("support_width"), std::string::npos);
+}
+
+// The reported covariance is the PnP's times covariance_inflation: the same
+// pose, its covariance scaled, and the ok bounds read the inflated one.
+TEST(Localizer, CovarianceInflationScalesTheReportedCovariance) {
+  const SmallScene& f = GetSmallScene();
+  const Rigid3d truth = f.scene.query_views.images[2].cam_from_world;
+  const Rigid3d prior = PerturbPose(truth, 0.03, 1.0, PerturbationFrame::kCameraCentre, 3);
+  LocalizeOptions o = Quick("default");
+  o.seed = 4;
+  o.covariance_inflation = 1;
+  const LocalizeResult plain = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  ASSERT_EQ(plain.status, QueryStatus::kOk) << plain.reason;
+  ASSERT_TRUE(plain.covariance_valid);
+  o.covariance_inflation = 9;
+  const LocalizeResult inflated = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  ASSERT_TRUE(inflated.covariance_valid);
+  EXPECT_EQ(inflated.cam_from_world.translation, plain.cam_from_world.translation);
+  EXPECT_LT((inflated.covariance - 9 * plain.covariance).norm(), 1e-12 * plain.covariance.norm());
+  // A centre sigma bound between the two sigmas: ok only without inflation.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> centre(plain.covariance.bottomRightCorner<3, 3>());
+  const double sigma = std::sqrt(centre.eigenvalues().maxCoeff());
+  o.ok_max_centre_sigma = 2 * sigma;
+  const LocalizeResult bounded = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_NE(bounded.status, QueryStatus::kOk);
+  EXPECT_NE(bounded.reason.find("camera centre sigma"), std::string::npos) << bounded.reason;
+  o.covariance_inflation = 1;
+  EXPECT_EQ(f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o).status, QueryStatus::kOk);
+  o.covariance_inflation = 0;
+  EXPECT_NE(o.Validate().find("covariance_inflation"), std::string::npos);
+}
+
+// Each iteration may have its own particle count (the default: 8, then 2);
+// SetParticles gives every iteration the same.
+TEST(Localizer, IterationsHaveTheirOwnParticleCounts) {
+  const SmallScene& f = GetSmallScene();
+  const Rigid3d truth = f.scene.query_views.images[1].cam_from_world;
+  const Rigid3d prior = PerturbPose(truth, 0.03, 1.0, PerturbationFrame::kCameraCentre, 8);
+  LocalizeOptions o = NamedLocalizeConfig("default");
+  ASSERT_EQ(o.iterations.size(), 2u);
+  EXPECT_EQ(o.iterations[1].num_particles, 2);
+  const auto count_in = [](const LocalizeResult& r, int iteration) {
+    return std::count_if(r.particles.begin(), r.particles.end(),
+                         [&](const ParticleTrace& p) { return p.iteration == iteration; });
+  };
+  LocalizeResult r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_EQ(r.status, QueryStatus::kOk) << r.reason;
+  EXPECT_EQ(count_in(r, 0), 8);
+  EXPECT_EQ(count_in(r, 1), 2);
+  SetParticles(3, &o);
+  r = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_EQ(count_in(r, 0), 3);
+  EXPECT_EQ(count_in(r, 1), 3);
+  // The first iteration still has one particle per prior.
+  o.iterations[0].num_particles = 1;
+  r = f.localizer->Refine(Photo(f, truth), f.camera, {prior, prior, prior}, o);
+  EXPECT_EQ(count_in(r, 0), 3);
+  o.iterations[1].num_particles = -1;
+  EXPECT_NE(o.Validate().find("iterations[1].num_particles"), std::string::npos);
 }
 
 TEST(LocalizeOptions, NamedConfigsAreValid) {

@@ -145,3 +145,39 @@ def test_bad_arguments_raise(localizer, queries):
     assert scaled.beta == 0
     with pytest.raises(ugs.FormatError, match="absent.vdb"):
         ugs.Localizer("/nonexistent/absent.vdb")
+
+
+def test_iterations_lifting_and_particles_are_settable():
+    o = ugs.LocalizeOptions.named("default")
+    widths = [it.width for it in o.iterations]
+    assert widths == [256, 512] and [it.num_particles for it in o.iterations] == [0, 2]
+    iterations = o.iterations
+    iterations[1].width = 384
+    iterations[1].num_particles = 3
+    o.iterations = iterations
+    assert o.iterations[1].width == 384 and o.iterations[1].num_particles == 3
+    o.set_particles(4)
+    assert o.num_particles == 4 and [it.num_particles for it in o.iterations] == [0, 0]
+    lifting = o.lifting
+    lifting.max_depth_disagreement = 0.1
+    o.lifting = lifting
+    assert o.lifting.max_depth_disagreement == 0.1 and o.validate() == ""
+    o.covariance_inflation = 0
+    assert "covariance_inflation" in o.validate()
+    o.covariance_inflation = 1
+    iterations = o.iterations
+    iterations[0].estimator = "opencv-epnp"
+    o.iterations = iterations
+    assert o.iterations[0].estimator == "opencv-epnp"
+    with pytest.raises(ValueError, match="opencv-epnp or upnp"):
+        iterations[0].estimator = "p4p"
+    o.final_pose = "weighted-mean"
+    assert o.final_pose == "weighted-mean"
+
+
+def test_matcher_options_are_the_localizers(localizer, scene, queries):
+    coarse = ugs.Localizer(str(scene / "map.vdb"), sift_upsample_max_width=0, ratio=0.7)
+    result = coarse.localize(queries[0], options())
+    assert result.status in ("ok", "low_confidence", "failed")
+    with pytest.raises(ValueError, match="sift_upsample_max_width"):
+        ugs.Localizer(str(scene / "map.vdb"), sift_upsample_max_width=-1)

@@ -24,6 +24,26 @@ void EnumProperty(py::class_<Class>& cls, const char* name, Enum Class::*field, 
 }
 
 void BindOptions(py::module_& m) {
+  py::class_<IterationOptions> iteration(m, "IterationOptions",
+                                         "One iteration of the refinement: its working size and perturbation");
+  iteration.def(py::init<>())
+      .def_readwrite("width", &IterationOptions::width,
+                     "Working size as a pixel count: that of a 4:3 image this wide (0: the query's own size)")
+      .def_readwrite("num_particles", &IterationOptions::num_particles,
+                     "Particles in this iteration (0: LocalizeOptions.num_particles)")
+      .def_readwrite("translation_range", &IterationOptions::translation_range, "Perturbation, metres (map units)")
+      .def_readwrite("rotation_range_deg", &IterationOptions::rotation_range_deg, "Perturbation, degrees");
+  EnumProperty(iteration, "estimator", &IterationOptions::estimator, &PnpEstimatorName, &ParsePnpEstimator,
+               "'opencv-epnp' or 'upnp'");
+  py::class_<LiftingOptions> lifting(m, "LiftingOptions", "How matched render pixels are lifted to 3D");
+  lifting.def(py::init<>())
+      .def_readwrite("min_alpha", &LiftingOptions::min_alpha)
+      .def_readwrite("border_margin", &LiftingOptions::border_margin)
+      .def_readwrite("max_relative_depth_step", &LiftingOptions::max_relative_depth_step)
+      .def_readwrite("max_depth_disagreement", &LiftingOptions::max_depth_disagreement,
+                     "Expected and median depths differing by more than this fraction are not lifted (0: no gate)");
+  EnumProperty(lifting, "depth", &LiftingOptions::depth, &LiftingDepthName, &ParseLiftingDepth,
+               "'median' or 'expected'");
   py::class_<LocalizeOptions> options(
       m, "LocalizeOptions",
       "The refinement's settings (docs/localization.md). Start from a named configuration: "
@@ -42,14 +62,23 @@ void BindOptions(py::module_& m) {
       .def_readwrite("keep_correspondences", &LocalizeOptions::keep_correspondences,
                      "Keep the final PnP's 2D-3D correspondences in the result")
       .def_readwrite("max_reprojection_error", &LocalizeOptions::max_reprojection_error)
+      .def_readwrite("iterations", &LocalizeOptions::iterations,
+                     "The iterations (a list of IterationOptions; assign the whole list)")
+      .def_readwrite("lifting", &LocalizeOptions::lifting, "LiftingOptions (assign the whole object)")
+      .def_readwrite("max_correspondences", &LocalizeOptions::max_correspondences)
       .def_readwrite("ok_min_inliers", &LocalizeOptions::ok_min_inliers)
       .def_readwrite("ok_max_centre_sigma", &LocalizeOptions::ok_max_centre_sigma)
       .def_readwrite("ok_max_rotation_sigma_deg", &LocalizeOptions::ok_max_rotation_sigma_deg)
+      .def_readwrite("covariance_inflation", &LocalizeOptions::covariance_inflation,
+                     "The reported covariance is the PnP's times this variance factor")
       .def_property(
           "beta", [](const LocalizeOptions& o) { return o.upnp.beta; },
           [](LocalizeOptions& o, double beta) { o.upnp.beta = beta; },
           "The uncertainty-guided PnP's beta: weights exp(-beta Ubar)")
       .def("disable_uncertainty_weights", &DisableUncertaintyWeights, "Ablation: beta = 0, uniform weights")
+      .def(
+          "set_particles", [](LocalizeOptions& o, int count) { SetParticles(count, &o); }, py::arg("count"),
+          "count particles in every iteration (each iteration's own count cleared), as ugs-loc --particles")
       .def("disable_monte_carlo", &DisableMonteCarloRefinement,
            "Ablation: one particle and one iteration (the configuration's last)")
       .def(
@@ -58,6 +87,8 @@ void BindOptions(py::module_& m) {
           py::arg("map_units_per_metre"),
            "For a map in units other than metres (COLMAP's): the configuration's distances are metres")
       .def("validate", &LocalizeOptions::Validate, "Empty when valid, else a sentence naming the field and value");
+  EnumProperty(options, "final_pose", &LocalizeOptions::final_pose, &FinalPoseName, &ParseFinalPose,
+               "The final pose: 'best-particle' or 'weighted-mean'");
   EnumProperty(options, "uncertainty", &LocalizeOptions::uncertainty_composite, &UncertaintyCompositeName,
                &ParseUncertaintyComposite, "Uncertainty compositing: 'paper' (Eq. 7) or 'released'");
   EnumProperty(options, "appearance", &LocalizeOptions::appearance_use, &AppearanceUseName, &ParseAppearanceUse,
@@ -125,29 +156,44 @@ void BindResult(py::module_& m) {
       });
 }
 
-std::shared_ptr<const Matcher> FeatureMatcher(const std::string& feature) {
+// The feature matcher; max_features 0 and the other defaults are
+// FeatureOptions' and MatchOptions' own.
+std::shared_ptr<const Matcher> FeatureMatcher(const std::string& feature, int max_features,
+                                              int sift_upsample_max_width, double ratio) {
   FeatureOptions features;
   features.type = ParseFeatureType(feature);
-  return std::shared_ptr<const Matcher>(MakeFeatureMatcher(features, {}));
+  features.max_features = max_features;
+  features.sift_upsample_max_width = sift_upsample_max_width;
+  MatchOptions matching;
+  matching.ratio = ratio;
+  return std::shared_ptr<const Matcher>(MakeFeatureMatcher(features, matching));
 }
 
 void BindLocalizerClass(py::module_& m) {
   py::class_<Localizer, std::shared_ptr<Localizer>>(
       m, "Localizer",
       "Refines pose priors of photos against one map; build once per map, then refine from any number of threads")
-      .def(py::init([](const std::string& path, const std::string& feature) {
-             auto matcher = FeatureMatcher(feature);
+      .def(py::init([](const std::string& path, const std::string& feature, int max_features,
+                       int sift_upsample_max_width, double ratio) {
+             auto matcher = FeatureMatcher(feature, max_features, sift_upsample_max_width, ratio);
              py::gil_scoped_release released;
              return std::make_shared<Localizer>(Localizer::FromFile(path, matcher));
            }),
-           py::arg("path"), py::arg("feature") = "rootsift",
-           "A map file, a splat file or a Scaffold-GS folder; feature: rootsift, sift, orb or akaze")
-      .def(py::init([](const UncertaintyMap& map, const std::string& feature) {
-             auto matcher = FeatureMatcher(feature);
+           py::arg("path"), py::arg("feature") = "rootsift", py::arg("max_features") = 0,
+           py::arg("sift_upsample_max_width") = FeatureOptions{}.sift_upsample_max_width,
+           py::arg("ratio") = MatchOptions{}.ratio,
+           "A map file, a splat file or a Scaffold-GS folder; feature: rootsift, sift, orb or akaze; max_features "
+           "(0: by image size), sift_upsample_max_width (SIFT's doubled octave below this width) and ratio (Lowe's "
+           "test) as docs/matching.md")
+      .def(py::init([](const UncertaintyMap& map, const std::string& feature, int max_features,
+                       int sift_upsample_max_width, double ratio) {
+             auto matcher = FeatureMatcher(feature, max_features, sift_upsample_max_width, ratio);
              py::gil_scoped_release released;
              return std::make_shared<Localizer>(UncertaintyMap(map), matcher);
            }),
-           py::arg("map"), py::arg("feature") = "rootsift", "From a ugs.Map (copied)")
+           py::arg("map"), py::arg("feature") = "rootsift", py::arg("max_features") = 0,
+           py::arg("sift_upsample_max_width") = FeatureOptions{}.sift_upsample_max_width,
+           py::arg("ratio") = MatchOptions{}.ratio, "From a ugs.Map (copied)")
       .def(
           "refine",
           [](const Localizer& localizer, const py::array& image, const PinholeCamera& camera,

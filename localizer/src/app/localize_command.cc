@@ -27,7 +27,7 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   std::string names;
   for (const std::string& n : LocalizeConfigNames()) names += (names.empty() ? "" : ", ") + n;
   app->add_option("--config", o->config, "Named configuration: " + names)->capture_default_str();
-  app->add_option("--particles", o->particles, "Particles per iteration (0: the config's)");
+  app->add_option("--particles", o->particles, "Particles in every iteration (0: the config's: default 8, then 2 at 512 px)");
   app->add_option("--iterations", o->iterations, "Iterations (0: the config's; gscpr-iter: its k)");
   app->add_option("--seed", o->seed, "Seed of every random choice")->capture_default_str();
   app->add_option("--threads", o->threads, "Threads (0: all cores)")->capture_default_str();
@@ -53,6 +53,11 @@ void AddLocalizeOptions(CLI::App* app, LocalizeCommandOptions* o) {
   app->add_option("--beta", o->beta,
                   "The uncertainty-guided PnP's beta: weights exp(-beta Ubar) (negative: the config's; 0 is "
                   "--no-uncertainty-weights)");
+  app->add_option("--min-alpha", o->min_alpha,
+                  "Lift only render pixels whose accumulated alpha reaches this (negative: the config's, 0.5)");
+  app->add_option("--max-depth-disagreement", o->max_depth_disagreement,
+                  "Lift only render pixels whose expected and median depths differ by at most this fraction "
+                  "(negative: the config's; 0: no gate)");
   app->add_flag("--no-uncertainty-weights", o->no_uncertainty_weights,
                 "Ablation: the PnP-RANSAC without uncertainty (beta = 0, uniform weights)");
   app->add_flag("--no-monte-carlo", o->no_monte_carlo,
@@ -119,11 +124,14 @@ std::string ConfigLabel(const LocalizeCommandOptions& o) {
   if (o.retrieval_top_k > 0) label += " retrieval-top-k=" + std::to_string(o.retrieval_top_k);
   if (o.appearance != "config") label += " appearance=" + o.appearance;
   if (o.appearance_embedding != "config") label += " appearance-embedding=" + o.appearance_embedding;
-  if (o.beta >= 0) {
-    std::ostringstream beta;
-    beta << o.beta;
-    label += " beta=" + beta.str();
-  }
+  const auto number = [](double value) {
+    std::ostringstream text;
+    text << value;
+    return text.str();
+  };
+  if (o.beta >= 0) label += " beta=" + number(o.beta);
+  if (o.min_alpha >= 0) label += " min-alpha=" + number(o.min_alpha);
+  if (o.max_depth_disagreement >= 0) label += " max-depth-disagreement=" + number(o.max_depth_disagreement);
   if (o.no_uncertainty_weights) label += " no-uncertainty-weights";
   if (o.no_monte_carlo) label += " no-monte-carlo";
   if (o.no_verify) label += " no-verify";
@@ -138,7 +146,7 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   // --threads bounds OpenCV's loops too (undistortion, resizing, SIFT).
   RouteOpenCvThreadsToCallerArena();
   LocalizeOptions options = NamedLocalizeConfig(o.config, o.iterations);
-  if (o.particles > 0) options.num_particles = o.particles;
+  if (o.particles > 0) SetParticles(o.particles, &options);
   if (o.particles < 0) throw std::invalid_argument("--particles must be >= 0, got " + std::to_string(o.particles));
   options.seed = o.seed;
   options.num_threads = o.threads;
@@ -147,6 +155,8 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   if (o.appearance_embedding != "config")
     options.appearance_embedding = ParseAppearanceEmbedding(o.appearance_embedding);
   if (o.beta >= 0) options.upnp.beta = o.beta;
+  if (o.min_alpha >= 0) options.lifting.min_alpha = o.min_alpha;
+  if (o.max_depth_disagreement >= 0) options.lifting.max_depth_disagreement = o.max_depth_disagreement;
   if (o.no_uncertainty_weights) DisableUncertaintyWeights(&options);
   if (o.no_monte_carlo) DisableMonteCarloRefinement(&options);
   if (o.no_verify) options.verify_low_confidence = false;

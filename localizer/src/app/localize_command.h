@@ -29,6 +29,8 @@ struct LocalizeCommandOptions {
   std::string appearance = "config";   // config, none, match, score or both
   std::string appearance_embedding = "config";  // config, mean or best-at-prior
   double beta = -1;                     // the UPnP's beta; < 0: the config's
+  double min_alpha = -1;                // lifting's alpha gate; < 0: the config's
+  double max_depth_disagreement = -1;   // lifting's depth-agreement gate; < 0: the config's (0: none)
   bool no_uncertainty_weights = false;  // ablation: beta = 0
   bool no_monte_carlo = false;          // ablation: one particle, the last iteration only
   bool no_verify = false;               // ablation: low-confidence poses returned unverified

@@ -23,6 +23,8 @@ std::string LiftingOptions::Validate() const {
   else if (!(border_margin >= 0)) error << "lifting.border_margin must be >= 0, got " << border_margin;
   else if (!(max_relative_depth_step >= 0))
     error << "lifting.max_relative_depth_step must be >= 0, got " << max_relative_depth_step;
+  else if (!(max_depth_disagreement >= 0) || !std::isfinite(max_depth_disagreement))
+    error << "lifting.max_depth_disagreement must be >= 0 (0: no gate), got " << max_depth_disagreement;
   return error.str();
 }
 
@@ -32,6 +34,7 @@ RenderedGeometry RenderedGeometry::FromRender(const RenderResult& render, Liftin
   geometry.width = render.width;
   geometry.height = render.height;
   geometry.depth = depth == LiftingDepth::kExpected ? render.depth.data() : render.depth_median.data();
+  geometry.other_depth = depth == LiftingDepth::kExpected ? render.depth_median.data() : render.depth.data();
   geometry.alpha = render.alpha.data();
   if (uncertainty != nullptr) {
     if (uncertainty->size() != std::size_t(render.width) * render.height)
@@ -80,6 +83,10 @@ bool LiftPixel(const Eigen::Vector2d& render_pixel, const RenderedGeometry& geom
   const int yn = std::clamp(int(std::lround(v)), 0, geometry.height - 1);
   const std::size_t nearest = std::size_t(yn) * geometry.width + xn;
   if (!(geometry.alpha[nearest] >= options.min_alpha)) return false;
+  if (options.max_depth_disagreement > 0 && geometry.other_depth != nullptr) {
+    const double a = geometry.depth[nearest], b = geometry.other_depth[nearest];
+    if (!(std::abs(a - b) <= options.max_depth_disagreement * std::min(a, b))) return false;
+  }
   const double z = SampleDepth(geometry, u, v, options.max_relative_depth_step);
   if (!(z > 0) || !std::isfinite(z)) return false;
   const Eigen::Vector3d point_in_cam(z * (u - camera.cx) / camera.fx, z * (v - camera.cy) / camera.fy, z);

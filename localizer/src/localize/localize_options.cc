@@ -16,6 +16,12 @@ const char* PnpEstimatorName(PnpEstimator estimator) {
   return estimator == PnpEstimator::kOpenCvEpnp ? "opencv-epnp" : "upnp";
 }
 
+PnpEstimator ParsePnpEstimator(const std::string& name) {
+  for (PnpEstimator e : {PnpEstimator::kOpenCvEpnp, PnpEstimator::kUpnp})
+    if (name == PnpEstimatorName(e)) return e;
+  throw std::invalid_argument("the PnP estimator must be opencv-epnp or upnp, got \"" + name + "\"");
+}
+
 const char* ParticleScoreName(ParticleScore score) {
   switch (score) {
     case ParticleScore::kPaperEq2: return "paper-eq2";
@@ -28,6 +34,12 @@ const char* ParticleScoreName(ParticleScore score) {
 
 const char* FinalPoseName(FinalPose pose) {
   return pose == FinalPose::kBestParticle ? "best-particle" : "weighted-mean";
+}
+
+FinalPose ParseFinalPose(const std::string& name) {
+  for (FinalPose pose : {FinalPose::kBestParticle, FinalPose::kWeightedMean})
+    if (name == FinalPoseName(pose)) return pose;
+  throw std::invalid_argument("the final pose must be best-particle or weighted-mean, got \"" + name + "\"");
 }
 
 const char* AppearanceUseName(AppearanceUse use) {
@@ -99,6 +111,8 @@ std::string LocalizeOptions::Validate() const {
   } else if (!(ok_max_centre_sigma > 0) || !(ok_max_rotation_sigma_deg > 0)) {
     error << "ok_max_centre_sigma and ok_max_rotation_sigma_deg must be positive, got " << ok_max_centre_sigma
           << " and " << ok_max_rotation_sigma_deg;
+  } else if (!(covariance_inflation > 0) || !std::isfinite(covariance_inflation)) {
+    error << "covariance_inflation must be positive, got " << covariance_inflation;
   } else if (num_threads < 0) {
     error << "num_threads must be >= 0 (0: TBB's default), got " << num_threads;
   } else if (std::string e = appearance.Validate(); !e.empty()) {
@@ -119,6 +133,9 @@ std::string LocalizeOptions::Validate() const {
     const IterationOptions& it = iterations[i];
     if (it.width < 0 || it.width > 16384) {
       error << "iterations[" << i << "].width must be in [0, 16384] (0: the query's), got " << it.width;
+    } else if (it.num_particles < 0 || it.num_particles > 4096) {
+      error << "iterations[" << i << "].num_particles must be in [0, 4096] (0: num_particles), got "
+            << it.num_particles;
     } else if (!(it.translation_range >= 0) || !std::isfinite(it.translation_range)) {
       error << "iterations[" << i << "].translation_range must be finite and >= 0, got " << it.translation_range;
     } else if (!(it.rotation_range_deg >= 0) || !(it.rotation_range_deg <= 180)) {
@@ -218,6 +235,11 @@ LocalizeOptions Default(int iterations) {
   LocalizeOptions o;
   o.num_particles = 8;
   o.iterations = CoarseToFine(iterations, 0.05, 0.5, 0.01, 0.1, ParticleScore::kInlierWeight);
+  // The 512 px iterations start within a pixel of the 256 px one's pose:
+  // the elite and one perturbed particle do what eight did (fox and
+  // snowmiku: the same medians with 8, 4, 2 and 1, at 0.55x the cost for 2;
+  // docs/localization.md, "Imperfect maps").
+  for (std::size_t i = 1; i < o.iterations.size(); ++i) o.iterations[i].num_particles = 2;
   o.perturbation_frame = PerturbationFrame::kCameraCentre;
   o.keep_unperturbed_prior = true;
   o.final_pose = FinalPose::kBestParticle;
@@ -274,8 +296,13 @@ void EnableUncertaintyWeights(LocalizeOptions* options) { options->upnp.beta = k
 void DisableUncertaintyWeights(LocalizeOptions* options) { options->upnp.beta = 0; }
 
 void DisableMonteCarloRefinement(LocalizeOptions* options) {
-  options->num_particles = 1;
   options->iterations = {options->iterations.back()};
+  SetParticles(1, options);
+}
+
+void SetParticles(int count, LocalizeOptions* options) {
+  options->num_particles = count;
+  for (IterationOptions& it : options->iterations) it.num_particles = 0;
 }
 
 int WorkingWidth(const IterationOptions& iteration, int query_width, int query_height) {

@@ -2,6 +2,7 @@
 
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -157,7 +158,12 @@ LocalizeResult Localizer::Refine(const Image& image, const PinholeCamera& camera
       localize_internal::Refinement(*impl_, image, camera, usable, options, arena, &result).Run();
       if (result.status == QueryStatus::kOk || !can_retrieve || !options.retrieve_when_prior_fails) return;
       LocalizeResult retrieved;
-      localize_internal::Refinement::RunFromRetrieval(*impl_, image, camera, options, arena, &retrieved);
+      // The prior the result descends from: the retrieved pose must beat its support.
+      const auto own = std::find_if(usable.begin(), usable.end(),
+                                    [&](const IndexedPrior& p) { return p.first == result.prior_index; });
+      const Rigid3d caller_prior = (own != usable.end() ? *own : usable.front()).second;
+      localize_internal::Refinement::RunFromRetrieval(*impl_, image, camera, options, arena, &retrieved,
+                                                      &caller_prior);
       if (Rank(retrieved.status) < Rank(result.status) && retrieved.status == QueryStatus::kOk) {
         result = std::move(retrieved);
       } else {

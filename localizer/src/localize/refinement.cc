@@ -48,6 +48,12 @@ int Refinement::LevelWidth(const IterationOptions& it) const {
   return WorkingWidth(it, camera_.width, camera_.height);
 }
 
+int Refinement::ParticlesIn(std::size_t n) const {
+  const int own = options_.iterations[n].num_particles;
+  const int count = own > 0 ? own : options_.num_particles;
+  return n == 0 ? std::max(count, int(usable_.size())) : count;
+}
+
 void Refinement::Run() {
   Prepare();
   DealParticles();
@@ -70,11 +76,11 @@ void Refinement::Prepare() {
 // Initial particles, dealt to the priors in turn.
 void Refinement::DealParticles() {
   const int num_priors = int(usable_.size());
-  num_particles_ = std::max(options_.num_particles, num_priors);
-  particles_.resize(num_particles_);
-  particle_prior_.resize(num_particles_);
+  const int count = ParticlesIn(0);
+  particles_.resize(count);
+  particle_prior_.resize(count);
   const IterationOptions& first = options_.iterations.front();
-  for (int m = 0; m < num_particles_; ++m) {
+  for (int m = 0; m < count; ++m) {
     particle_prior_[m] = m % num_priors;
     const Rigid3d& prior = usable_[particle_prior_[m]].second;
     particles_[m] = options_.keep_unperturbed_prior && m < num_priors
@@ -94,14 +100,15 @@ void Refinement::PickAppearanceRow() {
 }
 
 void Refinement::RunIterations() {
-  const int render_threads = num_particles_ == 1 ? options_.num_threads : 1;
   for (std::size_t n = 0; n < options_.iterations.size(); ++n) {
     const IterationOptions& it = options_.iterations[n];
     const QueryLevel& level = levels_.At(LevelWidth(it));
+    const int count = int(particles_.size());
+    const int render_threads = count == 1 ? options_.num_threads : 1;
     const auto start = Clock::now();
-    outcomes_.assign(num_particles_, {});
+    outcomes_.assign(count, {});
     arena_.execute([&] {
-      tbb::parallel_for(0, num_particles_, [&](int m) {
+      tbb::parallel_for(0, count, [&](int m) {
         outcomes_[m] = impl_.RunParticle(level, particles_[m], it, options_, render_threads,
                                          MixSeed(options_.seed, n, m, 1));
       });
@@ -111,7 +118,7 @@ void Refinement::RunIterations() {
     // Weights, in particle order (deterministic).
     double total_score = 0;
     for (const ParticleOutcome& o : outcomes_) total_score += o.trace.score;
-    for (int m = 0; m < num_particles_; ++m) {
+    for (int m = 0; m < count; ++m) {
       ParticleOutcome& o = outcomes_[m];
       o.trace.iteration = int(n);
       o.trace.particle = m;
@@ -127,17 +134,19 @@ void Refinement::RunIterations() {
   last_failure_ = CommonestFailure();
 }
 
-// Resample and perturb for iteration n + 1; the best particle enters it
-// unperturbed when keep_unperturbed_prior is set (elitism).
+// Resample and perturb for iteration n + 1 (its own particle count); the
+// best particle enters it unperturbed when keep_unperturbed_prior is set
+// (elitism).
 void Refinement::Resample(std::size_t n) {
-  std::vector<double> weights(num_particles_);
-  for (int m = 0; m < num_particles_; ++m) weights[m] = outcomes_[m].trace.weight;
+  std::vector<double> weights(outcomes_.size());
+  for (std::size_t m = 0; m < outcomes_.size(); ++m) weights[m] = outcomes_[m].trace.weight;
   const int best = int(std::max_element(weights.begin(), weights.end()) - weights.begin());
-  const std::vector<int> picked = SystematicResample(weights, num_particles_, MixSeed(options_.seed, n, 0, 3));
+  const int count = ParticlesIn(n + 1);
+  const std::vector<int> picked = SystematicResample(weights, count, MixSeed(options_.seed, n, 0, 3));
   const IterationOptions& next = options_.iterations[n + 1];
-  std::vector<Rigid3d> next_particles(num_particles_);
-  std::vector<int> next_prior(num_particles_);
-  for (int m = 0; m < num_particles_; ++m) {
+  std::vector<Rigid3d> next_particles(count);
+  std::vector<int> next_prior(count);
+  for (int m = 0; m < count; ++m) {
     const bool elite = options_.keep_unperturbed_prior && m == 0;
     const int source = elite ? best : picked[m];
     next_prior[m] = particle_prior_[source];
@@ -186,7 +195,7 @@ int Refinement::Verify(const Rigid3d& prior, const std::vector<std::pair<Rigid3d
 // the prior, verified, or `failed`.
 void Refinement::NoParticleSolved() {
   result_->status = QueryStatus::kFailed;
-  result_->reason = "no particle found a pose (" + std::to_string(num_particles_) + " tried): " + last_failure_;
+  result_->reason = "no particle found a pose (" + std::to_string(outcomes_.size()) + " tried): " + last_failure_;
   if (!options_.photometric_fallback) return;
   // Adopted, the aligned pose is an estimate without PnP evidence.
   const Rigid3d prior = result_->cam_from_world;
@@ -204,7 +213,7 @@ void Refinement::NoParticleSolved() {
 // latest one that had any; its status from its evidence.
 void Refinement::AdoptWinner() {
   std::vector<int> solved;
-  for (int m = 0; m < num_particles_; ++m)
+  for (int m = 0; m < int(solved_outcomes_.size()); ++m)
     if (solved_outcomes_[m].trace.solved) solved.push_back(m);
   int best = solved.front();
   for (int m : solved)
@@ -213,7 +222,7 @@ void Refinement::AdoptWinner() {
   result_->prior_index = winner.trace.prior_index;
   result_->num_inliers = winner.pnp.num_inliers;
   result_->score = winner.trace.score;
-  result_->covariance = winner.pnp.covariance;
+  result_->covariance = options_.covariance_inflation * winner.pnp.covariance;
   result_->covariance_valid = winner.pnp.covariance_valid;
   result_->cam_from_world = winner.pnp.cam_from_world;
   result_->pose_source = PoseSource::kPnp;
@@ -286,7 +295,8 @@ void Refinement::ShortOfOk() {
 }
 
 void Refinement::RunFromRetrieval(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
-                                  const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result) {
+                                  const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result,
+                                  const Rigid3d* caller_prior) {
   const RetrievalIndex& index = impl.map.retrieval;
   const auto start = Clock::now();
   const std::vector<RetrievedView> top = Retrieve(index, QueryDescriptor(index, image, camera), options.retrieval_top_k);
@@ -296,7 +306,11 @@ void Refinement::RunFromRetrieval(const Localizer::Impl& impl, const Image& imag
   *result = LocalizeResult{};
   result->cam_from_world = priors.front().second;
   result->prior_index = 0;
-  Refinement(impl, image, camera, priors, options, arena, result).Run();
+  Refinement refinement(impl, image, camera, priors, options, arena, result);
+  refinement.Run();
+  if (caller_prior != nullptr && result->status == QueryStatus::kOk && options.verify_low_confidence &&
+      refinement.Verify(*caller_prior, {{result->cam_from_world, "retrieved"}}) == 0)
+    result->status = QueryStatus::kLowConfidence;
   const int rank = result->prior_index >= 0 ? result->prior_index : 0;
   result->retrieved_view = top[rank].view;
   result->retrieved_view_name = index.views[top[rank].view].name;

@@ -29,9 +29,14 @@ class Refinement {
 
   // A refinement from the poses of the map's retrieval views nearest the
   // photo (docs/retrieval.md) into *result (reset first): prior_index -1,
-  // retrieved_view the view the final particle came from.
+  // retrieved_view the view the final particle came from. With
+  // caller_prior (the rescue of a prior that ended short of `ok`), an `ok`
+  // pose must also be better supported than that prior, as any pose that
+  // replaces a prior's result (verify_low_confidence): else it is
+  // low_confidence, with the counts in its reason.
   static void RunFromRetrieval(const Localizer::Impl& impl, const Image& image, const PinholeCamera& camera,
-                               const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result);
+                               const LocalizeOptions& options, tbb::task_arena& arena, LocalizeResult* result,
+                               const Rigid3d* caller_prior = nullptr);
 
  private:
   void Prepare();
@@ -49,6 +54,9 @@ class Refinement {
   int Verify(const Rigid3d& prior, const std::vector<std::pair<Rigid3d, const char*>>& candidates);
   const Rigid3d& PriorOf(int prior_index) const;
   int LevelWidth(const IterationOptions& it) const;
+  // Particles in iteration n (IterationOptions::num_particles, else
+  // LocalizeOptions'), at least one per prior in the first.
+  int ParticlesIn(std::size_t n) const;
 
   const Localizer::Impl& impl_;
   const PinholeCamera& camera_;
@@ -58,8 +66,7 @@ class Refinement {
   LocalizeResult* result_;
   QueryLevels levels_;
 
-  int num_particles_ = 0;
-  std::vector<Rigid3d> particles_;
+  std::vector<Rigid3d> particles_;  // of the iteration about to run
   std::vector<int> particle_prior_;  // index into usable_
   StageMs stage_sum_;
   std::vector<ParticleOutcome> outcomes_;  // of the last iteration run

@@ -36,6 +36,12 @@ struct LiftingOptions {
   // agree to this relative tolerance; across an edge the nearest pixel's
   // depth is used, so a point never lands between two surfaces.
   double max_relative_depth_step = 0.02;
+  // Pixels whose expected and median depths differ by more than this
+  // fraction of the nearer one are not lifted: the two agree on one opaque
+  // surface and part where the pixel blends several (floaters, a
+  // silhouette, a half-transparent blur), whose depth no PnP should trust.
+  // 0: no gate.
+  double max_depth_disagreement = 0;
   std::string Validate() const;
 };
 
@@ -45,6 +51,9 @@ struct RenderedGeometry {
   int width = 0;
   int height = 0;
   const float* depth = nullptr;
+  // The other depth (median when depth is the expected one, and the
+  // reverse), for LiftingOptions::max_depth_disagreement; may be null.
+  const float* other_depth = nullptr;
   const float* alpha = nullptr;
   const float* uncertainty = nullptr;  // may be null (a map without uncertainty)
 
@@ -61,7 +70,8 @@ struct LiftedPoint {
 // Lifts the render pixel (continuous coordinates) through camera (the render
 // camera, without distortion) at cam_from_world. Returns false (and leaves
 // *lifted alone) where the pixel is outside the margin, its alpha is too low,
-// or it has no positive finite depth.
+// its two depths disagree (max_depth_disagreement), or it has no positive
+// finite depth.
 bool LiftPixel(const Eigen::Vector2d& render_pixel, const RenderedGeometry& geometry, const PinholeCamera& camera,
                const Rigid3d& cam_from_world, const LiftingOptions& options, LiftedPoint* lifted);
 

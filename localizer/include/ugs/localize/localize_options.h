@@ -66,8 +66,12 @@ enum class FinalPose {
 
 const char* PerturbationFrameName(PerturbationFrame frame);
 const char* PnpEstimatorName(PnpEstimator estimator);
+// "opencv-epnp" or "upnp"; throws std::invalid_argument otherwise.
+PnpEstimator ParsePnpEstimator(const std::string& name);
 const char* ParticleScoreName(ParticleScore score);
 const char* FinalPoseName(FinalPose pose);
+// "best-particle" or "weighted-mean"; throws std::invalid_argument otherwise.
+FinalPose ParseFinalPose(const std::string& name);
 const char* AppearanceUseName(AppearanceUse use);
 const char* AppearanceEmbeddingName(AppearanceEmbedding embedding);
 // "mean" or "best-at-prior"; throws std::invalid_argument otherwise.
@@ -84,6 +88,9 @@ struct IterationOptions {
   // photo costs what a landscape one does. Never above the query's own size;
   // 0: the query's own size.
   int width = 256;
+  // Particles in this iteration; 0: LocalizeOptions::num_particles. The
+  // first iteration has at least one per prior.
+  int num_particles = 0;
   // Perturbation applied to each particle before it is refined: uniform in
   // [-r, r] per axis (rotation as Rz Ry Rx of per-axis angles).
   double translation_range = 0.10;   // metres (map units)
@@ -91,6 +98,13 @@ struct IterationOptions {
   PnpEstimator estimator = PnpEstimator::kUpnp;
   ParticleScore score = ParticleScore::kInlierWeight;
 };
+
+// LocalizeOptions::covariance_inflation's default: the errors of the default's
+// ok poses on real photos measured about 3x the PnP's sigmas; 3^2 puts 95 %
+// of them inside their 95 % ellipsoids over fox, snowmiku and their imperfect
+// maps together, at least 91 % on each (docs/localization.md, "Imperfect
+// maps: trust").
+inline constexpr double kCovarianceInflation = 9.0;
 
 struct LocalizeOptions {
   // Particles per iteration. With several priors the particles are dealt to
@@ -131,6 +145,14 @@ struct LocalizeOptions {
   int ok_min_inliers = 30;
   double ok_max_centre_sigma = 0.05;  // metres (map units)
   double ok_max_rotation_sigma_deg = 1.0;
+  // The reported covariance is the final PnP's (ugs/pnp/absolute_pose.h)
+  // times this variance factor. The PnP's treats every correspondence's
+  // pixel error as independent; between a photo and a render of a trained
+  // map they are not (a region of the map drawn a pixel off moves all its
+  // matches alike), and the errors on real photos measured about 3x its
+  // sigmas (docs/localization.md, "Imperfect maps: trust"). The ok bounds
+  // above apply to the inflated covariance.
+  double covariance_inflation = kCovarianceInflation;
 
   // Where the particles' evidence falls short of `ok` (or no particle found
   // a pose), align the render to the photo directly from the best pose so
@@ -207,6 +229,9 @@ constexpr double kPaperBeta = 2.0;
 void EnableUncertaintyWeights(LocalizeOptions* options);
 void DisableUncertaintyWeights(LocalizeOptions* options);
 void DisableMonteCarloRefinement(LocalizeOptions* options);
+// count particles in every iteration (each iteration's own count cleared):
+// ugs-loc --particles and the particle sweep.
+void SetParticles(int count, LocalizeOptions* options);
 
 // The working width of an iteration for a query camera of width x height
 // (IterationOptions::width): round(sqrt(w * round(3 w / 4) * width / height)),
