@@ -10,11 +10,12 @@ function(ugs_tool name source)
 endfunction()
 
 # Libraries for tools and tests only, never linked by the programs:
-#   ugs_query_sets   query sets: prior drawing, the GS-CPR conversion, scene scales
+#   ugs_query_sets   query sets: prior drawing, the GS-CPR conversion, scene scales, exposures
 #   ugs_pnp_fixtures synthetic 2D-3D problems (the pnp tests and ugs-bench-pnp)
 #   ugs_uncertainty_evidence  the built-in scene's uncertainty experiment
 add_library(ugs_query_sets
-  query_sets/src/gscpr_convert.cc query_sets/src/prior_catalog.cc query_sets/src/prior_errors.cc
+  query_sets/src/exposure.cc query_sets/src/gscpr_convert.cc query_sets/src/prior_catalog.cc
+  query_sets/src/prior_errors.cc
   query_sets/src/query_builder.cc query_sets/src/scene_scale.cc)
 target_include_directories(ugs_query_sets PUBLIC query_sets/include)
 target_link_libraries(ugs_query_sets PUBLIC ugs_eval ugs_formats_cameras PRIVATE nlohmann_json::nlohmann_json)
@@ -30,6 +31,7 @@ target_link_libraries(ugs_uncertainty_evidence PUBLIC ugs_mapper ugs_gradients u
 # The query tools (the tests run them).
 ugs_tool(ugs-make-queries make_queries.cc ugs_query_sets ugs_eval ugs_formats ${OpenCV_LIBS})
 ugs_tool(ugs-convert-gscpr-priors convert_gscpr_priors.cc ugs_query_sets ugs_formats)
+ugs_tool(ugs-reexpose-capture reexpose_capture.cc ugs_query_sets ugs_formats ${OpenCV_LIBS})
 ugs_tool(ugs-localization-figures localization_figures.cc ugs_localizer ugs_eval ugs_render ugs_formats ${OpenCV_LIBS})
 
 if(NOT UGS_BUILD_TOOLS)

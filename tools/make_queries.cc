@@ -15,6 +15,7 @@
 #include <string>
 
 #include "bench_util.h"
+#include "ugs/query_sets/exposure.h"
 #include "ugs/query_sets/prior_catalog.h"
 #include "ugs/query_sets/query_builder.h"
 #include "ugs/query_sets/scene_scale.h"
@@ -121,48 +122,14 @@ void UndistortQueries(const std::string& folder, ugs::QuerySet* set) {
   }
 }
 
-// Another exposure and white balance than the map was trained with:
-// out = clamp(gain_c * in^gamma + offset_c) on [0, 1] values, c in r, g, b.
-struct Exposure {
-  std::array<double, 3> gain{1, 1, 1}, offset{0, 0, 0};
-  double gamma = 1;
-};
-
-// "GR,GG,GB,OR,OG,OB,GAMMA" (seven numbers); throws naming the value.
-Exposure ParseExposure(const std::string& text) {
-  std::vector<double> v;
-  std::stringstream s(text);
-  std::string item;
-  while (std::getline(s, item, ',')) {
-    std::size_t used = 0;
-    double x = 0;
-    try {
-      x = std::stod(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size() || !std::isfinite(x))
-      throw std::invalid_argument("--exposure: \"" + item + "\" is not a number (in \"" + text + "\")");
-    v.push_back(x);
-  }
-  if (v.size() != 7 || v[0] <= 0 || v[1] <= 0 || v[2] <= 0 || v[6] <= 0)
-    throw std::invalid_argument("--exposure must be seven numbers GR,GG,GB,OR,OG,OB,GAMMA with positive gains and "
-                                "gamma, got \"" + text + "\"");
-  return {{v[0], v[1], v[2]}, {v[3], v[4], v[5]}, v[6]};
-}
-
 // Each query's photo re-exposed (a robustness experiment: the photo taken
 // at another exposure and white balance than the training photos), written
 // as DIR/<stem>.png; the queries then name those (the camera is unchanged).
-void ReexposeQueries(const std::string& folder, const Exposure& exposure, ugs::QuerySet* set) {
+void ReexposeQueries(const std::string& folder, const ugs::Exposure& exposure, ugs::QuerySet* set) {
   fs::create_directories(folder);
   for (ugs::Query& query : set->queries) {
     ugs::Image photo = ugs::ReadImage(query.image_path);
-    for (std::size_t i = 0; i < photo.data.size(); ++i) {
-      const int c = photo.channels == 3 ? int(i % 3) : 1;
-      photo.data[i] = float(std::clamp(
-          exposure.gain[c] * std::pow(double(photo.data[i]), exposure.gamma) + exposure.offset[c], 0.0, 1.0));
-    }
+    ugs::ApplyExposure(exposure, &photo);
     const std::string path = (fs::path(folder) / (fs::path(query.image_path).stem().string() + ".png")).string();
     ugs::WritePng(path, photo);
     query.image_path = fs::absolute(path).lexically_normal().string();
@@ -250,7 +217,7 @@ int main(int argc, char** argv) {
       throw std::invalid_argument("--scene-distance and --scale-to-scene are two ways to scale: give one");
     if (reexpose_to.empty() != exposure_text.empty())
       throw std::invalid_argument("--reexpose-to and --exposure go together");
-    if (!exposure_text.empty()) ParseExposure(exposure_text);  // a bad value fails before any drawing
+    if (!exposure_text.empty()) ugs::ParseExposure(exposure_text);  // a bad value fails before any drawing
     std::vector<ugs::PosedImage> images;
     std::vector<ugs::Rigid3d> scene_cameras;  // the whole capture, for --scale-to-scene
     if (scene_dir.empty()) {
@@ -301,7 +268,7 @@ int main(int argc, char** argv) {
       summary.drawn_errors.clear();
     }
     if (!undistort_to.empty()) UndistortQueries(undistort_to, &set);
-    if (!reexpose_to.empty()) ReexposeQueries(reexpose_to, ParseExposure(exposure_text), &set);
+    if (!reexpose_to.empty()) ReexposeQueries(reexpose_to, ugs::ParseExposure(exposure_text), &set);
     ugs::WriteQueries(out_path, set);
     if (!no_priors)
       PrintDistribution("  drawn (x" + Format("%g", options.draw.translation_scale) + " translation)",
