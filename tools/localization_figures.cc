@@ -3,7 +3,9 @@
 //   along the image diagonal, at the prior and at each result's pose: where
 //   the two halves meet without a seam, the pose is right.
 // - Over all queries: the cumulative distribution of the translation and
-//   rotation errors of the priors and of each result file (log axes).
+//   rotation errors of the priors and of each result file (log axes), and
+//   the calibration of each file's covariances (the share of ok poses
+//   inside their ellipsoid of each level).
 //
 //   ugs-localization-figures --map MAP --queries Q.json --results R.json [--compare R2.json ...]
 //                            [--query NAME] [--units-per-metre U] [--width W] [--config C] [--seed S]
@@ -197,6 +199,50 @@ void WriteCdf(const std::vector<Series>& series, const std::string& path) {
   if (!cv::imwrite(path, image)) throw std::runtime_error(path + ": cannot be written");
 }
 
+// The covariance's calibration: for each level p, the share of the ok poses
+// with a covariance whose error lies inside their p-ellipsoid (p on x, the
+// share on y); a calibrated covariance follows the diagonal.
+void WriteCalibration(const std::vector<std::pair<std::string, std::vector<double>>>& mahalanobis_sq,
+                      const std::string& path) {
+  const int w = 420, h = 360, left = 48, right = 12, top = 24, bottom = 40;
+  cv::Mat image(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar colours[] = {{40, 40, 200}, {0, 140, 255}, {160, 60, 0}, {40, 160, 40}, {160, 0, 160}, {0, 0, 0}};
+  const int x0 = left, x1 = w - right, y0 = top, y1 = h - bottom;
+  const auto x_of = [&](double p) { return x0 + int((x1 - x0) * p); };
+  const auto y_of = [&](double f) { return y1 - int((y1 - y0) * f); };
+  cv::rectangle(image, {x0, y0}, {x1, y1}, {0, 0, 0}, 1);
+  for (double f : {0.0, 0.5, 0.9, 0.95, 1.0}) {
+    cv::line(image, {x0, y_of(f)}, {x1, y_of(f)}, {225, 225, 225}, 1);
+    cv::line(image, {x_of(f), y0}, {x_of(f), y1}, {225, 225, 225}, 1);
+    char text[8];
+    std::snprintf(text, sizeof(text), "%g", f);
+    if (f != 0.95) cv::putText(image, text, {x0 - 34, y_of(f) + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.38, {0, 0, 0});
+    if (f == 0 || f == 0.5 || f == 1)
+      cv::putText(image, text, {x_of(f) - 8, y1 + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.38, {0, 0, 0});
+  }
+  cv::line(image, {x_of(0), y_of(0)}, {x_of(1), y_of(1)}, {150, 150, 150}, 1, cv::LINE_AA);
+  cv::putText(image, "ellipsoid level", {x0 + 130, h - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0});
+  cv::putText(image, "share of ok poses inside", {x0 + 4, y0 - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0});
+  for (std::size_t k = 0; k < mahalanobis_sq.size(); ++k) {
+    const std::vector<double>& m = mahalanobis_sq[k].second;
+    if (m.empty()) continue;
+    const cv::Scalar colour = colours[k % 6];
+    cv::Point previous;
+    for (int i = 1; i < 100; ++i) {
+      const double level = i / 100.0, radius = ugs::ChiSquare6Quantile(level);
+      const double inside = double(std::count_if(m.begin(), m.end(), [&](double v) { return v <= radius; })) / m.size();
+      const cv::Point point(x_of(level), y_of(inside));
+      if (i > 1) cv::line(image, previous, point, colour, 2, cv::LINE_AA);
+      previous = point;
+    }
+    char label[160];
+    std::snprintf(label, sizeof(label), "%s (%zu)", mahalanobis_sq[k].first.c_str(), m.size());
+    cv::putText(image, label, {x0 + 8, y0 + 18 + 16 * int(k)}, cv::FONT_HERSHEY_SIMPLEX, 0.42, colour, 1,
+                cv::LINE_AA);
+  }
+  if (!cv::imwrite(path, image)) throw std::runtime_error(path + ": cannot be written");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -255,6 +301,16 @@ int main(int argc, char** argv) {
       std::sort(s.rotation_deg.begin(), s.rotation_deg.end());
     }
     WriteCdf(series, (fs::path(out_dir) / "error_cdf.png").string());
+    // The calibration of each file's covariances (e'C^-1e does not depend
+    // on the units, both being the map's).
+    std::vector<std::pair<std::string, std::vector<double>>> calibration;
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      std::vector<double> values;
+      for (const ugs::EvalRow& row : ugs::Evaluate(queries, results[k]).rows)
+        if (row.found && row.status == ugs::QueryStatus::kOk && row.mahalanobis_sq >= 0) values.push_back(row.mahalanobis_sq);
+      calibration.emplace_back(series[k + 1].label, std::move(values));
+    }
+    WriteCalibration(calibration, (fs::path(out_dir) / "calibration.png").string());
 
     // The split pictures of one query.
     // Default: the query whose first prior is farthest from its truth.
@@ -331,6 +387,7 @@ int main(int argc, char** argv) {
                   map.uncertainty.empty() ? ", the map has no uncertainty" : "");
     }
     std::printf("wrote %s\n", (fs::path(out_dir) / "error_cdf.png").string().c_str());
+    std::printf("wrote %s\n", (fs::path(out_dir) / "calibration.png").string().c_str());
   } catch (const std::exception& e) {
     std::cerr << "ugs-localization-figures: " << e.what() << "\n";
     return 1;
