@@ -72,7 +72,7 @@ ugs_test_executable(eval_tests
   SOURCES eval/gscpr_convert_test.cc eval/pose_eval_test.cc eval/prior_errors_test.cc eval/query_builder_test.cc
           eval/make_queries_cli_test.cc eval/scene_scale_test.cc eval/synthetic_priors_test.cc
   LINK ugs_query_sets ugs_eval nlohmann_json::nlohmann_json)
-add_dependencies(eval_tests ugs-make-queries)
+add_dependencies(eval_tests ugs-make-queries ugs-reexpose-capture)
 ugs_test_executable(localize_tests
   SOURCES localize/appearance_test.cc localize/embedding_example_test.cc localize/lifting_test.cc
           localize/localizer_contract_test.cc localize/localizer_test.cc

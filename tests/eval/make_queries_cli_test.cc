@@ -1,5 +1,6 @@
 // ugs-make-queries as a program: --split, --undistort-to, --reexpose-to, --scale-to-scene,
-// --scene-distance, --errors-from exact, --max-queries, --no-priors and their errors.
+// --scene-distance, --errors-from exact, --max-queries, --no-priors and their errors; and
+// ugs-reexpose-capture, on the same capture.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -7,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "eval_test_util.h"
@@ -19,18 +21,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path MakeQueries() {
-  return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "tools" / "ugs-make-queries";
+fs::path Tool(const std::string& name) {
+  return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "tools" / name;
 }
+fs::path MakeQueries() { return Tool("ugs-make-queries"); }
 
 struct ProgramRun {
   int exit_code = -1;
   std::string out, err;
 };
 
-ProgramRun RunMakeQueries(const std::string& args, const eval_test::TempDir& dir) {
+ProgramRun RunProgram(const fs::path& program, const std::string& args, const eval_test::TempDir& dir) {
   const std::string out = dir.File("stdout.txt"), err = dir.File("stderr.txt");
-  const std::string command = "'" + MakeQueries().string() + "' " + args + " >'" + out + "' 2>'" + err + "'";
+  const std::string command = "'" + program.string() + "' " + args + " >'" + out + "' 2>'" + err + "'";
   const int status = std::system(command.c_str());
   ProgramRun run;
   run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -40,6 +43,10 @@ ProgramRun RunMakeQueries(const std::string& args, const eval_test::TempDir& dir
   run.out = o.str();
   run.err = e.str();
   return run;
+}
+
+ProgramRun RunMakeQueries(const std::string& args, const eval_test::TempDir& dir) {
+  return RunProgram(MakeQueries(), args, dir);
 }
 
 // Six distorted 40 x 30 photos on a ring round the origin, a transforms.json
@@ -213,6 +220,53 @@ TEST_F(MakeQueriesCli, NoPriorsAndSceneDistance) {
     // The printed scale has four significant digits.
     EXPECT_NEAR(offset(set.queries[i]), scale * offset(one.queries[i]), 1e-3 * offset(set.queries[i]));
   }
+}
+
+TEST_F(MakeQueriesCli, ReexposeCaptureChangesHalfTheTrainingPhotosOnly) {
+  const fs::path program = Tool("ugs-reexpose-capture");
+  ASSERT_TRUE(fs::exists(program)) << program << " is not built";
+  const std::string out = (dir_.path() / "collection").string();
+  ProgramRun run = RunProgram(program, "--cameras " + transforms_ + " --images " + dir_.path().string() + " --split " +
+                                           split_ + " --seed 4 --out " + out,
+                              dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_TRUE(fs::exists(fs::path(out) / "transforms.json"));
+  EXPECT_TRUE(fs::exists(fs::path(out) / "split.json"));
+  std::ifstream log(fs::path(out) / "exposures.json");
+  const nlohmann::json exposures = nlohmann::json::parse(log);
+  // Half of the four training photos, spread: the 2nd and the 4th.
+  ASSERT_EQ(exposures["reexposed"].size(), 2u);
+  EXPECT_TRUE(exposures["reexposed"].contains("images/1.png"));
+  EXPECT_TRUE(exposures["reexposed"].contains("images/4.png"));
+  for (int i = 0; i < 6; ++i) {
+    const std::string name = "images/" + std::to_string(i) + ".png";
+    const Image before = ReadImage(dir_.File(name)), after = ReadImage((fs::path(out) / name).string());
+    ASSERT_EQ(after.data.size(), before.data.size()) << name;
+    double difference = 0;
+    for (std::size_t k = 0; k < before.data.size(); ++k) difference += std::abs(after.data[k] - before.data[k]);
+    EXPECT_EQ(difference > 1.0, exposures["reexposed"].contains(name)) << name << ": " << difference;
+  }
+  // The same seed, the same exposures.
+  run = RunProgram(program, "--cameras " + transforms_ + " --images " + dir_.path().string() + " --split " + split_ +
+                                " --seed 4 --out " + out + "2",
+                   dir_);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  std::ifstream again(fs::path(out + "2") / "exposures.json");
+  EXPECT_EQ(nlohmann::json::parse(again)["reexposed"], exposures["reexposed"]);
+  // Bad input is a one-line error naming it.
+  run = RunProgram(program, "--cameras " + transforms_ + " --images " + dir_.path().string() + " --out " + out, dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("not empty"), std::string::npos) << run.err;
+  run = RunProgram(program, "--cameras " + transforms_ + " --images " + dir_.path().string() + " --fraction 2 --out " +
+                                out + "3",
+                   dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("--fraction"), std::string::npos) << run.err;
+  run = RunProgram(program, "--cameras " + dir_.File("missing.json") + " --images " + dir_.path().string() + " --out " +
+                                out + "4",
+                   dir_);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("missing.json"), std::string::npos) << run.err;
 }
 
 TEST_F(MakeQueriesCli, BadSplitsAndScalesAreOneLineErrors) {
