@@ -101,6 +101,11 @@ QueryResult ReadResult(const Field& field, const OrderedJson& ordered) {
     result.retrieved_view = view->String();
     if (result.retrieved_view.empty()) view->Fail("result " + Quoted(result.name) + ": an empty view name");
   }
+  if (const std::optional<Field> zncc = field.Optional("render_zncc")) {
+    result.render_zncc = zncc->Number();
+    if (!(*result.render_zncc >= -1 && *result.render_zncc <= 1))
+      zncc->Fail("result " + Quoted(result.name) + ": expected a correlation in [-1, 1]");
+  }
   return result;
 }
 
@@ -136,6 +141,11 @@ OrderedJson ResultJson(const QueryResult& result) {
           {"prior_index", result.prior_index},
           {"score", result.score}};
   if (!result.retrieved_view.empty()) out["retrieved_view"] = result.retrieved_view;
+  if (result.render_zncc) {
+    if (!(*result.render_zncc >= -1 && *result.render_zncc <= 1))
+      InvalidResult(result.name, "render_zncc outside [-1, 1]");
+    out["render_zncc"] = *result.render_zncc;
+  }
   return out;
 }
 

@@ -101,6 +101,27 @@ TEST(Appearance, GreyPhotoFitsOneLineOnTheRendersGrey) {
   }
 }
 
+// The ZNCC the covariance's inflation reads: 1 for the render itself and for
+// any gain and offset of it, lower for a render at another pose, -2 without
+// coverage.
+TEST(Appearance, CoveredZnccIgnoresGainAndOffsetAndFallsWithMisalignment) {
+  const SmallScene& s = GetSmallScene();
+  const Rigid3d& pose = s.scene.query_views.images[0].cam_from_world;
+  const RenderResult render = Render(s.scene.clean, s.camera, pose);
+  const Image image = RenderImage(render);
+  EXPECT_NEAR(CoveredZncc(image, image, render.alpha, 0.5), 1.0, 1e-9);
+  Image linear = image;
+  for (float& v : linear.data) v = 0.5f * v + 0.1f;
+  EXPECT_NEAR(CoveredZncc(linear, image, render.alpha, 0.5), 1.0, 1e-6);
+  const Image moved = RenderImage(Render(s.scene.clean, s.camera, PerturbPose(pose, 0.05, 3.0,
+                                                                              PerturbationFrame::kCameraCentre, 3)));
+  const double off = CoveredZncc(moved, image, render.alpha, 0.5);
+  EXPECT_LT(off, 0.98);
+  EXPECT_GT(off, -1.0);
+  EXPECT_EQ(CoveredZncc(image, image, std::vector<float>(render.alpha.size(), 0.f), 0.5), -2.0);
+  EXPECT_THROW(CoveredZncc(Image(4, 4, 3), image, render.alpha, 0.5), std::invalid_argument);
+}
+
 TEST(Appearance, TooLittleCoverageOrBadInputLeavesTheRenderAlone) {
   const SmallScene& s = GetSmallScene();
   const RenderResult render = Render(s.scene.clean, s.camera, s.scene.query_views.images[0].cam_from_world);

@@ -267,8 +267,9 @@ TEST(Localizer, PosesWithoutOkEvidenceMustBeBetterSupportedThanThePrior) {
   EXPECT_NE(o.Validate().find("support_width"), std::string::npos);
 }
 
-// The reported covariance is the PnP's times covariance_inflation: the same
-// pose, its covariance scaled, and the ok bounds read the inflated one.
+// The reported covariance is the PnP's times covariance_inflation *
+// exp(slope (1 - render_zncc)): the same pose, its covariance scaled, and the
+// ok bounds read the inflated one.
 TEST(Localizer, CovarianceInflationScalesTheReportedCovariance) {
   const SmallScene& f = GetSmallScene();
   const Rigid3d truth = f.scene.query_views.images[2].cam_from_world;
@@ -276,14 +277,26 @@ TEST(Localizer, CovarianceInflationScalesTheReportedCovariance) {
   LocalizeOptions o = Quick("default");
   o.seed = 4;
   o.covariance_inflation = 1;
+  o.covariance_inflation_zncc_slope = 0;
   const LocalizeResult plain = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
   ASSERT_EQ(plain.status, QueryStatus::kOk) << plain.reason;
   ASSERT_TRUE(plain.covariance_valid);
+  // The photo is a render of the clean scene, the map its imperfect copy.
+  EXPECT_GT(plain.render_zncc, 0.8);
+  EXPECT_LE(plain.render_zncc, 1.0);
   o.covariance_inflation = 9;
   const LocalizeResult inflated = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
   ASSERT_TRUE(inflated.covariance_valid);
   EXPECT_EQ(inflated.cam_from_world.translation, plain.cam_from_world.translation);
   EXPECT_LT((inflated.covariance - 9 * plain.covariance).norm(), 1e-12 * plain.covariance.norm());
+  o.covariance_inflation = 1;
+  o.covariance_inflation_zncc_slope = 10;
+  const LocalizeResult by_zncc = f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o);
+  EXPECT_EQ(by_zncc.render_zncc, plain.render_zncc);
+  const double factor = std::exp(10 * (1 - plain.render_zncc));
+  EXPECT_LT((by_zncc.covariance - factor * plain.covariance).norm(), 1e-12 * factor * plain.covariance.norm());
+  o.covariance_inflation_zncc_slope = 0;
+  o.covariance_inflation = 9;
   // A centre sigma bound between the two sigmas: ok only without inflation.
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> centre(plain.covariance.bottomRightCorner<3, 3>());
   const double sigma = std::sqrt(centre.eigenvalues().maxCoeff());
@@ -295,6 +308,9 @@ TEST(Localizer, CovarianceInflationScalesTheReportedCovariance) {
   EXPECT_EQ(f.localizer->Refine(Photo(f, truth), f.camera, {prior}, o).status, QueryStatus::kOk);
   o.covariance_inflation = 0;
   EXPECT_NE(o.Validate().find("covariance_inflation"), std::string::npos);
+  o.covariance_inflation = 1;
+  o.covariance_inflation_zncc_slope = -1;
+  EXPECT_NE(o.Validate().find("covariance_inflation_zncc_slope"), std::string::npos);
 }
 
 // Each iteration may have its own particle count (the default: 8, then 2);

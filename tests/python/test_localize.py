@@ -60,12 +60,15 @@ def test_refine_from_arrays_equals_localize(localizer, queries):
         np.testing.assert_array_equal(result.cam_from_world.matrix(), expected.cam_from_world.matrix())
 
 
-def test_evidence(localizer, queries):
+def test_evidence(localizer, queries, ugs_loc_results):
+    # The first query ugs-loc localized ok (the fixture's first is at the ok bound's edge).
+    query = next(q for q in queries if ugs_loc_results[q.name]["status"] == "ok" and q.priors)
     o = options()
     o.keep_correspondences = True
-    result = localizer.refine(ugs.read_image(queries[0].image_path), queries[0].camera,
-                              [p.cam_from_world for p in queries[0].priors], o)
+    result = localizer.refine(ugs.read_image(query.image_path), query.camera,
+                              [p.cam_from_world for p in query.priors], o)
     assert result.status == "ok"
+    assert 0.9 < result.render_zncc <= 1
     c = result.covariance
     assert c.shape == (6, 6) and np.allclose(c, c.T) and (np.linalg.eigvalsh(c) > 0).all()
     e = result.correspondences
@@ -73,7 +76,7 @@ def test_evidence(localizer, queries):
     assert e["points2D"].shape == (n, 2) and e["points3D_in_world"].shape == (n, 3) and e["uncertainty"].shape == (n,)
     assert int(e["inlier"].sum()) == result.num_inliers
     # Inliers reproject onto their pixels under the returned pose.
-    camera, pose = queries[0].camera, result.cam_from_world
+    camera, pose = query.camera, result.cam_from_world
     points = np.array([pose * p for p in e["points3D_in_world"][e["inlier"]]])
     pixels = (camera.K() @ (points / points[:, 2:]).T).T[:, :2]
     assert np.median(np.linalg.norm(pixels - e["points2D"][e["inlier"]], axis=1)) < 1.5

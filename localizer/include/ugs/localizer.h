@@ -75,6 +75,12 @@ struct LocalizeResult {
   // frame, camera centre [m] in the world frame): ugs/pnp/absolute_pose.h.
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
   bool covariance_valid = false;
+  // How well the map renders the photo at the PnP pose: the ZNCC of their
+  // greys over the covered pixels at the last iteration's width (1: the
+  // render is the photo up to gain and offset). It scales the covariance
+  // (LocalizeOptions::covariance_inflation_zncc_slope); -2 where there is no
+  // PnP pose.
+  double render_zncc = -2;
   // Per stage: CPU milliseconds summed over particles (render, match, lift,
   // pnp, score) and wall milliseconds (prepare, iteration_N, total).
   std::vector<StageTime> stage_times;

@@ -217,6 +217,7 @@ void BindResults(py::module_& m) {
       .def_readwrite("prior_index", &QueryResult::prior_index)
       .def_readwrite("score", &QueryResult::score)
       .def_readwrite("retrieved_view", &QueryResult::retrieved_view)
+      .def_readwrite("render_zncc", &QueryResult::render_zncc, "ZNCC of photo and render at the pose, or None")
       .def("__repr__", [](const QueryResult& r) {
         return "ugs.QueryResult(name='" + r.name + "', status='" + QueryStatusName(r.status) + "')";
       });

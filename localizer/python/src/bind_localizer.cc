@@ -70,7 +70,9 @@ void BindOptions(py::module_& m) {
       .def_readwrite("ok_max_centre_sigma", &LocalizeOptions::ok_max_centre_sigma)
       .def_readwrite("ok_max_rotation_sigma_deg", &LocalizeOptions::ok_max_rotation_sigma_deg)
       .def_readwrite("covariance_inflation", &LocalizeOptions::covariance_inflation,
-                     "The reported covariance is the PnP's times this variance factor")
+                     "The reported covariance is the PnP's times covariance_inflation * exp(slope * (1 - zncc))")
+      .def_readwrite("covariance_inflation_zncc_slope", &LocalizeOptions::covariance_inflation_zncc_slope,
+                     "The slope of that factor in the ZNCC of the photo and the render at the pose")
       .def_property(
           "beta", [](const LocalizeOptions& o) { return o.upnp.beta; },
           [](LocalizeOptions& o, double beta) { o.upnp.beta = beta; },
@@ -129,6 +131,8 @@ void BindResult(py::module_& m) {
                              "prior, pnp, photometric or retrieval")
       .def_readonly("num_inliers", &LocalizeResult::num_inliers)
       .def_readonly("score", &LocalizeResult::score)
+      .def_readonly("render_zncc", &LocalizeResult::render_zncc,
+                    "ZNCC of the photo and the render at the PnP pose (-2: none)")
       .def_property_readonly(
           "covariance",
           [](const LocalizeResult& r) {

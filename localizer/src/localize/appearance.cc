@@ -194,6 +194,25 @@ double MeanAbsoluteDifference(const Image& photo, const Image& render, const std
   return count > 0 ? sum / count : std::numeric_limits<double>::infinity();
 }
 
+double CoveredZncc(const Image& photo, const Image& render, const std::vector<float>& render_alpha, double min_alpha) {
+  const std::size_t pixels = std::size_t(render.width) * render.height;
+  if (photo.width != render.width || photo.height != render.height || render.channels != 3 ||
+      (photo.channels != 1 && photo.channels != 3) || render_alpha.size() != pixels)
+    throw std::invalid_argument("CoveredZncc: the photo, the RGB render and the alpha differ in size");
+  double sp = 0, sr = 0, spp = 0, srr = 0, spr = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < pixels; ++i) {
+    if (!(render_alpha[i] >= min_alpha)) continue;
+    const double p = Grey(photo, i), r = Grey(render, i);
+    sp += p, sr += r, spp += p * p, srr += r * r, spr += p * r;
+    ++n;
+  }
+  if (n < 64) return -2;
+  const double var_p = spp / n - (sp / n) * (sp / n), var_r = srr / n - (sr / n) * (sr / n);
+  if (!(var_p > 1e-10) || !(var_r > 1e-10)) return -2;
+  return std::clamp((spr / n - (sp / n) * (sr / n)) / std::sqrt(var_p * var_r), -1.0, 1.0);
+}
+
 Image ApplyAppearance(const AppearanceFit& fit, const Image& render) {
   if (!fit.valid) return render;
   Image out = render;

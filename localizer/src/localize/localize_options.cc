@@ -113,6 +113,8 @@ std::string LocalizeOptions::Validate() const {
           << " and " << ok_max_rotation_sigma_deg;
   } else if (!(covariance_inflation > 0) || !std::isfinite(covariance_inflation)) {
     error << "covariance_inflation must be positive, got " << covariance_inflation;
+  } else if (!(covariance_inflation_zncc_slope >= 0) || !(covariance_inflation_zncc_slope <= 50)) {
+    error << "covariance_inflation_zncc_slope must be in [0, 50], got " << covariance_inflation_zncc_slope;
   } else if (num_threads < 0) {
     error << "num_threads must be >= 0 (0: TBB's default), got " << num_threads;
   } else if (std::string e = appearance.Validate(); !e.empty()) {

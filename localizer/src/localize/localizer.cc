@@ -202,6 +202,7 @@ QueryResult ToQueryResult(const std::string& name, const LocalizeResult& result)
   out.prior_index = result.prior_index;
   out.score = result.score;
   out.retrieved_view = result.retrieved_view_name;
+  if (result.render_zncc >= -1) out.render_zncc = result.render_zncc;
   return out;
 }
 

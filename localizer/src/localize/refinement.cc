@@ -9,6 +9,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "ugs/localize/appearance.h"
 #include "ugs/localize/particles.h"
 #include "ugs/retrieval/retrieval.h"
 
@@ -222,7 +223,7 @@ void Refinement::AdoptWinner() {
   result_->prior_index = winner.trace.prior_index;
   result_->num_inliers = winner.pnp.num_inliers;
   result_->score = winner.trace.score;
-  result_->covariance = options_.covariance_inflation * winner.pnp.covariance;
+  result_->covariance = winner.pnp.covariance;
   result_->covariance_valid = winner.pnp.covariance_valid;
   result_->cam_from_world = winner.pnp.cam_from_world;
   result_->pose_source = PoseSource::kPnp;
@@ -237,8 +238,26 @@ void Refinement::AdoptWinner() {
     if (std::accumulate(weights.begin(), weights.end(), 0.0) > 0)
       result_->cam_from_world = WeightedMeanPose(poses, weights);
   }
+  InflateCovariance();
   result_->reason = MissingEvidence();
   result_->status = result_->reason.empty() ? QueryStatus::kOk : QueryStatus::kLowConfidence;
+}
+
+void Refinement::InflateCovariance() {
+  const auto start = Clock::now();
+  const QueryLevel& level = levels_.At(LevelWidth(options_.iterations.back()));
+  RenderOptions render_options = options_.render;
+  render_options.num_threads = options_.num_threads;
+  RenderResult render;
+  arena_.execute([&] {
+    impl_.renderers.Borrow()->Render(impl_.map.model, level.camera, result_->cam_from_world, render_options, &render);
+  });
+  const double min_alpha = options_.lifting.min_alpha > 0 ? options_.lifting.min_alpha : 0.5;
+  result_->render_zncc = CoveredZncc(level.image, ImageFromRender(render), render.alpha, min_alpha);
+  const double zncc = std::clamp(result_->render_zncc, 0.0, 1.0);
+  result_->covariance *=
+      options_.covariance_inflation * std::exp(options_.covariance_inflation_zncc_slope * (1.0 - zncc));
+  result_->stage_times.push_back({"zncc", MsSince(start)});
 }
 
 // `ok` is earned by evidence: empty when the pose has it, else what it lacks.

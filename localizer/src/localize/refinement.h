@@ -48,6 +48,9 @@ class Refinement {
   std::string CommonestFailure() const;
   void NoParticleSolved();
   void AdoptWinner();
+  // The winner's covariance, inflated by how well the map renders the photo
+  // at the pose (LocalizeOptions::covariance_inflation*).
+  void InflateCovariance();
   std::string MissingEvidence() const;
   void ShortOfOk();
   // KeepBestSupported at the verification's level.

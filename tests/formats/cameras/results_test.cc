@@ -250,5 +250,31 @@ TEST(ResultsTest, TheRetrievedViewIsWrittenWhereThereIsOneAndReadBack) {
   EXPECT_THROW(ReadResults(path), FormatError);
 }
 
+TEST(ResultsTest, TheRenderZnccIsOptionalAndACorrelation) {
+  const TempDir dir;
+  const std::string path = dir.File("R.json");
+  ResultSet set = MakeSet();
+  set.results[0].render_zncc = 0.875;
+  WriteResults(path, set);
+  nlohmann::json document = nlohmann::json::parse(test::ReadText(path));
+  EXPECT_EQ(document["results"][0]["render_zncc"], 0.875);
+  EXPECT_FALSE(document["results"][1].contains("render_zncc"));
+  const ResultSet read = ReadResults(path);
+  EXPECT_EQ(read.results[0].render_zncc, 0.875);
+  EXPECT_FALSE(read.results[1].render_zncc.has_value());
+  for (const nlohmann::json bad : {nlohmann::json(1.5), nlohmann::json("high"), nlohmann::json(nullptr)}) {
+    document["results"][1]["render_zncc"] = bad;
+    WriteText(path, document.dump());
+    try {
+      ReadResults(path);
+      ADD_FAILURE() << "no throw for render_zncc " << bad;
+    } catch (const FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find("render_zncc"), std::string::npos) << e.what();
+    }
+  }
+  set.results[1].render_zncc = -3;
+  EXPECT_THROW(WriteResults(path, set), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ugs

@@ -60,6 +60,10 @@ struct QueryResult {
   // prior, or priors that found no evidence); empty when the query's prior
   // did. Optional in R.json ("retrieved_view").
   std::string retrieved_view;
+  // How well the map renders the photo at the pose: the ZNCC of their greys
+  // in [-1, 1] (ugs/localizer.h, LocalizeResult::render_zncc). Optional in
+  // R.json ("render_zncc"); absent where the localizer measured none.
+  std::optional<double> render_zncc;
 };
 
 struct ResultSet {

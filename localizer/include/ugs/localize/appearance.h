@@ -64,4 +64,11 @@ Image ApplyAppearance(const AppearanceFit& fit, const Image& render);
 double MeanAbsoluteDifference(const Image& photo, const Image& render, const std::vector<float>& render_alpha,
                               double min_alpha);
 
+// Zero-mean normalised cross-correlation of the photo's and the render's
+// grey (BT.601) over the pixels whose render alpha is at least min_alpha: 1
+// where the render is the photo up to gain and offset. -2 where fewer than
+// 64 pixels are covered or either image is uniform there. Sizes as
+// MeanAbsoluteDifference's.
+double CoveredZncc(const Image& photo, const Image& render, const std::vector<float>& render_alpha, double min_alpha);
+
 }  // namespace ugs

@@ -99,12 +99,13 @@ struct IterationOptions {
   ParticleScore score = ParticleScore::kInlierWeight;
 };
 
-// LocalizeOptions::covariance_inflation's default: the errors of the default's
-// ok poses on real photos measured about 3x the PnP's sigmas; 3^2 puts 95 %
-// of them inside their 95 % ellipsoids over fox, snowmiku and their imperfect
-// maps together, at least 91 % on each (docs/localization.md, "Imperfect
-// maps: trust").
-inline constexpr double kCovarianceInflation = 9.0;
+// LocalizeOptions::covariance_inflation and covariance_inflation_zncc_slope's
+// defaults, fitted to the errors of the default's ok poses over fox,
+// snowmiku and their imperfect maps (docs/localization.md, "Imperfect maps:
+// trust"): 95 % of them inside their 95 % ellipsoids, 82-100 % per map; fitted
+// on fox alone, they hold 91 % of snowmiku's.
+inline constexpr double kCovarianceInflation = 5.5;
+inline constexpr double kCovarianceInflationZnccSlope = 10.0;
 
 struct LocalizeOptions {
   // Particles per iteration. With several priors the particles are dealt to
@@ -141,18 +142,28 @@ struct LocalizeOptions {
 
   // Evidence an `ok` status needs: enough inliers and a bounded covariance
   // (1-sigma of the camera centre along its worst direction, and of the
-  // rotation). Anything less is `low_confidence`.
+  // rotation, read from the calibrated covariance below). Anything less is
+  // `low_confidence`. 0.2 deg: an ok pose should beat a good prior (ACE's
+  // 7-Scenes median is 0.25 deg); with these bounds no ok pose of the
+  // default over fox, snowmiku and their imperfect maps was farther from the
+  // truth than its prior, where 5 cm / 1 deg let 14 of 166 be
+  // (docs/localization.md, "Imperfect maps: trust").
   int ok_min_inliers = 30;
-  double ok_max_centre_sigma = 0.05;  // metres (map units)
-  double ok_max_rotation_sigma_deg = 1.0;
+  double ok_max_centre_sigma = 0.02;  // metres (map units)
+  double ok_max_rotation_sigma_deg = 0.2;
   // The reported covariance is the final PnP's (ugs/pnp/absolute_pose.h)
-  // times this variance factor. The PnP's treats every correspondence's
-  // pixel error as independent; between a photo and a render of a trained
-  // map they are not (a region of the map drawn a pixel off moves all its
-  // matches alike), and the errors on real photos measured about 3x its
-  // sigmas (docs/localization.md, "Imperfect maps: trust"). The ok bounds
-  // above apply to the inflated covariance.
+  // times the variance factor
+  //   covariance_inflation * exp(covariance_inflation_zncc_slope * (1 - z)),
+  // z the ZNCC of the photo and the render at the returned pose
+  // (LocalizeResult::render_zncc, clamped to [0, 1]). The PnP's treats every
+  // correspondence's pixel error as independent; between a photo and a
+  // render of a trained map they are not (a region of the map drawn a pixel
+  // off moves all its matches alike), and the errors on real photos measured
+  // 2.5x its sigmas where the map renders the photo well, more where it does
+  // not (docs/localization.md, "Imperfect maps: trust"). The ok bounds above
+  // apply to the inflated covariance. 1 and 0: the PnP's own.
   double covariance_inflation = kCovarianceInflation;
+  double covariance_inflation_zncc_slope = kCovarianceInflationZnccSlope;
 
   // Where the particles' evidence falls short of `ok` (or no particle found
   // a pose), align the render to the photo directly from the best pose so
