@@ -128,6 +128,31 @@ std::uintmax_t FileSize(const std::string& path) {
   return size;
 }
 
+// cv::imread picks its decoder by the file's content, not its name, and
+// Debian's OpenCV carries decoders (GDCM's DICOM among them) that abort the
+// process on malformed input rather than fail: a 132-byte file with "DICM"
+// at byte 128 reached an assertion in GDCM (found by fuzz_png). So only the
+// formats photos come in reach it: PNG, JPEG, and binary or ASCII PNM (P1-P6,
+// which the tests write byte by byte).
+void CheckSignature(const std::string& path) {
+  constexpr unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  unsigned char head[8] = {};
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(head), sizeof(head));
+  const std::streamsize n = in.gcount();
+  const bool png = n == 8 && std::equal(kPng, kPng + 8, head);
+  const bool jpeg = n >= 3 && head[0] == 0xff && head[1] == 0xd8 && head[2] == 0xff;
+  const bool pnm = n >= 2 && head[0] == 'P' && head[1] >= '1' && head[1] <= '6';
+  if (png || jpeg || pnm) return;
+  std::string hex;
+  for (std::streamsize i = 0; i < n; ++i) {
+    constexpr char kDigits[] = "0123456789abcdef";
+    hex += std::string(i ? " " : "") + kDigits[head[i] >> 4] + kDigits[head[i] & 15];
+  }
+  throw FormatError(path, "signature",
+                    "not a PNG, JPEG or PNM file (first bytes: " + (hex.empty() ? std::string("none") : hex) + ")");
+}
+
 // A PNG's IHDR (the first chunk, which the format requires) is checked
 // before OpenCV decodes anything: its size against the caps, its pixel bytes
 // against what deflate can expand the file to. Other formats are left to
@@ -243,6 +268,7 @@ void CheckExrHeader(const std::string& path, std::uintmax_t file_size) {
 
 Image ReadImage(const std::string& path) {
   if (!std::filesystem::is_regular_file(path)) throw FormatError(path, "file", "does not exist");
+  CheckSignature(path);
   CheckPngHeader(path);
   // UNCHANGED keeps 16-bit depth; it also ignores EXIF orientation, which is
   // what the camera intrinsics (made from the stored pixel grid) expect.

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <numbers>
 #include <random>
@@ -115,6 +116,47 @@ TEST(ImageTest, ErrorsNameTheFile) {
   Image inconsistent(2, 2, 3);
   inconsistent.data.pop_back();
   EXPECT_THROW(WritePng(dir.File("x.png"), inconsistent), std::invalid_argument);
+}
+
+// cv::imread chooses a decoder by content; some of Debian's abort on bad
+// input. The fuzz_png reproducer: a broken PNG signature with "DICM" at byte
+// 128, which OpenCV handed to GDCM's DICOM reader (an assertion, SIGABRT).
+TEST(ImageTest, RefusesFormatsOtherThanPngJpegAndPnmByTheirFirstBytes) {
+  const TempDir dir;
+  std::string dicom_like = "\x89PNG\r\n\x1a\x89";
+  dicom_like.resize(128, '\x86');
+  dicom_like += "DICM";
+  const std::string path = dir.File("dicom_like.png");
+  WriteText(path, dicom_like);
+  try {
+    ReadImage(path);
+    ADD_FAILURE() << "no error";
+  } catch (const FormatError& e) {
+    EXPECT_EQ(e.file(), path);
+    EXPECT_EQ(e.field(), "signature");
+    EXPECT_NE(std::string(e.what()).find("89 50 4e 47 0d 0a 1a 89"), std::string::npos) << e.what();
+  }
+  // A valid 1x1 24-bit BMP (which OpenCV decodes) is refused too, whatever
+  // its name: photos come as PNG or JPEG.
+  const auto le = [](std::uint32_t v, int bytes) {
+    std::string out;
+    for (int i = 0; i < bytes; ++i) out.push_back(char((v >> (8 * i)) & 0xff));
+    return out;
+  };
+  const std::string bmp_bytes = "BM" + le(58, 4) + le(0, 4) + le(54, 4) + le(40, 4) + le(1, 4) + le(1, 4) +
+                                le(1, 2) + le(24, 2) + le(0, 4) + le(4, 4) + le(2835, 4) + le(2835, 4) +
+                                le(0, 4) + le(0, 4) + std::string("\x1e\x14\x0a\x00", 4);
+  const std::string bmp = dir.File("photo.jpg");
+  WriteText(bmp, bmp_bytes);
+  EXPECT_THROW(ReadImage(bmp), FormatError);
+  const std::string empty = dir.File("empty.png");
+  WriteText(empty, "");
+  try {
+    ReadImage(empty);
+    ADD_FAILURE() << "no error";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("first bytes: none"), std::string::npos) << e.what();
+  }
 }
 
 TEST(ImageTest, ExrRoundTripsEveryChannelAsFloat) {

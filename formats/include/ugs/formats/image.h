@@ -37,8 +37,9 @@ inline constexpr int kMaxExrChannels = 64;
 inline constexpr long long kMaxExrExpansion = 4096;
 inline constexpr std::size_t kMaxExrHeaderBytes = std::size_t{1} << 20;
 
-// PNG/JPEG (8 or 16 bit) -> RGB (3 channels) or grey (1) in [0, 1].
-// Throws FormatError if missing or unreadable, or beyond the caps above.
+// PNG/JPEG (8 or 16 bit; PNM too) -> RGB (3 channels) or grey (1) in [0, 1].
+// Throws FormatError if missing, of another format (by its first bytes,
+// whatever its name), unreadable, or beyond the caps above.
 Image ReadImage(const std::string& path);
 // 1 or 3 channels (4: RGBA), clamped to [0, 1], 8-bit PNG.
 void WritePng(const std::string& path, const Image& image);
