@@ -101,9 +101,9 @@ struct IterationOptions {
 
 // LocalizeOptions::covariance_inflation and covariance_inflation_zncc_slope's
 // defaults, fitted to the errors of the default's ok poses over fox,
-// snowmiku and their imperfect maps (docs/localization.md, "Imperfect maps:
-// trust"): 95 % of them inside their 95 % ellipsoids, 82-100 % per map; fitted
-// on fox alone, they hold 91 % of snowmiku's.
+// snowmiku and their imperfect maps (docs/localization.md, "Imperfect maps",
+// "Trust"): 95 % of them inside their 95 % ellipsoids, 82-100 % per map;
+// fitted on fox alone, they hold 91 % of snowmiku's.
 inline constexpr double kCovarianceInflation = 5.5;
 inline constexpr double kCovarianceInflationZnccSlope = 10.0;
 
@@ -144,10 +144,11 @@ struct LocalizeOptions {
   // (1-sigma of the camera centre along its worst direction, and of the
   // rotation, read from the calibrated covariance below). Anything less is
   // `low_confidence`. 0.2 deg: an ok pose should beat a good prior (ACE's
-  // 7-Scenes median is 0.25 deg); with these bounds no ok pose of the
+  // 7-Scenes median is 0.25 deg); with these bounds 1 of 131 ok poses of the
   // default over fox, snowmiku and their imperfect maps was farther from the
-  // truth than its prior, where 5 cm / 1 deg let 14 of 166 be
-  // (docs/localization.md, "Imperfect maps: trust").
+  // truth than its prior (by 1.6 mm, from a prior at the pose's own noise),
+  // where 5 cm / 1 deg let 14 of 166 be (docs/localization.md, "Imperfect
+  // maps").
   int ok_min_inliers = 30;
   double ok_max_centre_sigma = 0.02;  // metres (map units)
   double ok_max_rotation_sigma_deg = 0.2;
@@ -160,7 +161,7 @@ struct LocalizeOptions {
   // render of a trained map they are not (a region of the map drawn a pixel
   // off moves all its matches alike), and the errors on real photos measured
   // 2.5x its sigmas where the map renders the photo well, more where it does
-  // not (docs/localization.md, "Imperfect maps: trust"). The ok bounds above
+  // not (docs/localization.md, "Imperfect maps", "Trust"). The ok bounds above
   // apply to the inflated covariance. 1 and 0: the PnP's own.
   double covariance_inflation = kCovarianceInflation;
   double covariance_inflation_zncc_slope = kCovarianceInflationZnccSlope;
